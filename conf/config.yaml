@@ -1,0 +1,60 @@
+# Top-level config. Every option of a group below is a working choice; see README "Config groups".
+defaults:
+  - dataset: analytic/tiny
+  - geometry: mlp
+  - sampler: random
+  - nc: "off"
+  - schedule: quick
+  - logger: csv
+  - _self_
+
+seed: 0
+ckpt_path: null          # resume from a checkpoint (e.g. <run>/checkpoints/last.ckpt)
+output_root: outputs
+run_dir: ${output_root}/manual   # used only outside a Hydra app (tests, notebooks)
+
+system:
+  geometry: ${geometry}
+  color:
+    _target_: ncsdf.models.color.ColorNet
+    feature_dim: ${geometry.feature_dim}
+    hidden_dim: 256
+    num_layers: 4          # paper 4.1: colour MLP with 4 hidden layers
+    view_frequencies: 4
+  variance:
+    _target_: ncsdf.models.variance.Variance
+    init_inv_s: 20.0       # NeuS init (exp(10 * 0.3))
+    min_inv_s: 1.0
+  n_samples: ${schedule.n_samples}
+  n_importance: ${schedule.n_importance}
+  up_sample_steps: ${schedule.up_sample_steps}
+  lambda_n: 0.1            # paper 4.1
+  lambda_e: 0.1            # paper 4.1
+  lr: ${schedule.lr}
+  warmup_steps: ${schedule.warmup_steps}
+  max_steps: ${schedule.max_steps}
+  lr_final_ratio: ${schedule.lr_final_ratio}
+  cos_anneal_steps: ${schedule.cos_anneal_steps}
+  val_chunk: ${schedule.val_chunk}
+
+callbacks:
+  mesh_export:
+    _target_: ncsdf.callbacks.mesh_export.MeshExport
+    resolution: ${schedule.mesh_resolution}
+    every_n_steps: 0       # >0: also write meshes/step_XXXXXX.ply every k steps
+
+trainer:
+  accelerator: auto
+  devices: 1
+  precision: 32-true
+  log_every_n_steps: 10
+  enable_progress_bar: true
+
+hydra:
+  run:
+    dir: ${output_root}/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}
+  sweep:
+    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}
+    subdir: ${hydra.job.num}_${hydra.job.override_dirname}
+  job:
+    chdir: false

@@ -1,0 +1,3 @@
+tensorboard:
+  _target_: lightning.pytorch.loggers.TensorBoardLogger
+  name: tensorboard

@@ -1,0 +1,14 @@
+# Quick CPU schedule: a short run that finishes on a laptop-class CPU.
+max_steps: 2000
+rays_per_batch: 512
+lr: 1.0e-3
+warmup_steps: 100
+lr_final_ratio: 0.05
+cos_anneal_steps: 0
+n_samples: 32
+n_importance: 32
+up_sample_steps: 4
+val_every: 500
+checkpoint_every: 500
+val_chunk: 8192
+mesh_resolution: 192

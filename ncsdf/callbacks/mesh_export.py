@@ -1,0 +1,45 @@
+"""MeshExport: marching cubes of the trained SDF, written in metric world as mesh.ply."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import lightning as L
+
+from ncsdf.mesh.extract import extract_mesh, to_world
+
+log = logging.getLogger(__name__)
+
+
+class MeshExport(L.Callback):
+    """Writes `<run dir>/mesh.ply` at the end of fit, and `meshes/step_XXXXXX.ply` every k steps."""
+
+    def __init__(self, resolution: int = 512, every_n_steps: int = 0, chunk: int = 65536, filename: str = "mesh.ply") -> None:
+        self.resolution = resolution
+        self.every_n_steps = every_n_steps
+        self.chunk = chunk
+        self.filename = filename
+        self.last_path: Path | None = None
+
+    def export(self, trainer: L.Trainer, pl_module: L.LightningModule, path: Path) -> Path:
+        scene = trainer.datamodule.scene
+        was_training = pl_module.training
+        pl_module.eval()
+        try:
+            mesh = extract_mesh(pl_module.geometry.sdf, self.resolution, chunk=self.chunk, device=pl_module.device)
+        finally:
+            pl_module.train(was_training)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        to_world(mesh, scene.scale_mat).export(path)
+        log.info("wrote %s (%d vertices, %d faces)", path, len(mesh.vertices), len(mesh.faces))
+        return path
+
+    def on_train_batch_end(self, trainer, pl_module, outputs, batch, batch_idx) -> None:
+        step = trainer.global_step
+        if self.every_n_steps > 0 and step > 0 and step % self.every_n_steps == 0 and trainer.is_global_zero:
+            self.export(trainer, pl_module, Path(trainer.default_root_dir) / "meshes" / f"step_{step:06d}.ply")
+
+    def on_fit_end(self, trainer, pl_module) -> None:
+        if trainer.is_global_zero:
+            self.last_path = self.export(trainer, pl_module, Path(trainer.default_root_dir) / self.filename)

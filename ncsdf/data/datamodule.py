@@ -1,0 +1,146 @@
+"""The base DataModule: all training pixels in tensors on the training device, ray batches drawn by
+a pixel sampler each step, whole images for validation (design section 4)."""
+
+from __future__ import annotations
+
+from abc import abstractmethod
+from typing import Callable, Sequence
+
+import lightning as L
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, Dataset
+
+from ncsdf.data.samplers import PixelSampler
+from ncsdf.data.scene import Scene
+from ncsdf.render.rays import camera_rays, image_pixel_grid
+
+
+class _StepDataset(Dataset):
+    """One item per optimisation step; the actual rays are drawn on the device after transfer."""
+
+    def __init__(self, num_steps: int) -> None:
+        self.num_steps = num_steps
+
+    def __len__(self) -> int:
+        return self.num_steps
+
+    def __getitem__(self, step: int) -> torch.Tensor:
+        return torch.tensor(step)
+
+
+class _ViewDataset(Dataset):
+    """Whole validation images as ray bundles."""
+
+    def __init__(self, bank: "PixelBank", views: Sequence[int]) -> None:
+        self.bank, self.views = bank, list(views)
+
+    def __len__(self) -> int:
+        return len(self.views)
+
+    def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
+        return self.bank.image_rays(self.views[i])
+
+
+class PixelBank:
+    """Flat per-pixel tensors of a Scene plus per-image cameras; turns pixel indices into rays."""
+
+    def __init__(self, scene: Scene) -> None:
+        self.height, self.width, self.num_images = scene.height, scene.width, scene.num_images
+        self.rgb = torch.from_numpy(np.ascontiguousarray(scene.images.reshape(-1, 3), dtype=np.float32))
+        self.normal = torch.from_numpy(np.ascontiguousarray(scene.normals.reshape(-1, 3), dtype=np.float32))
+        self.K = torch.from_numpy(scene.K.astype(np.float32))
+        self.c2w = torch.from_numpy(scene.c2w.astype(np.float32))
+        self.device = torch.device("cpu")
+
+    def to(self, device: torch.device) -> "PixelBank":
+        device = torch.device(device)
+        if device != self.device:
+            for name in ("rgb", "normal", "K", "c2w"):
+                setattr(self, name, getattr(self, name).to(device))
+            self.device = device
+        return self
+
+    def rays(self, index: torch.Tensor) -> dict[str, torch.Tensor]:
+        """Rays and supervision for flat pixel indices."""
+        hw = self.height * self.width
+        image = torch.div(index, hw, rounding_mode="floor")
+        pixel = index - image * hw
+        v = torch.div(pixel, self.width, rounding_mode="floor")
+        u = pixel - v * self.width
+        c2w = self.c2w[image]
+        rays_o, rays_d = camera_rays(u.float(), v.float(), self.K[image], c2w)
+        return {
+            "rays_o": rays_o,
+            "rays_d": rays_d,
+            "rgb": self.rgb[index],
+            "normal": self.normal[index],
+            "rotation": c2w[:, :3, :3],
+            "image": image,
+            "pixel": index,
+        }
+
+    def image_rays(self, i: int) -> dict[str, torch.Tensor]:
+        """Rays of a whole image i, row-major, on the bank's device."""
+        hw = self.height * self.width
+        index = torch.arange(i * hw, (i + 1) * hw, device=self.device)
+        out = self.rays(index)
+        out["height"] = torch.tensor(self.height)
+        out["width"] = torch.tensor(self.width)
+        return out
+
+
+class SceneDataModule(L.LightningDataModule):
+    """Shared base of every dataset: subclasses only implement `load_scene()`."""
+
+    def __init__(
+        self,
+        sampler: Callable[[Scene], PixelSampler],
+        rays_per_batch: int = 1024,
+        max_steps: int = 1000,
+        val_views: Sequence[int] | int = 2,
+    ) -> None:
+        super().__init__()
+        self.sampler_factory = sampler
+        self.rays_per_batch = rays_per_batch
+        self.max_steps = max_steps
+        self.val_views_spec = val_views
+        self.scene: Scene | None = None
+        self.bank: PixelBank | None = None
+        self.sampler: PixelSampler | None = None
+
+    @abstractmethod
+    def load_scene(self) -> Scene:
+        """Read or build the scene (validated)."""
+
+    def setup(self, stage: str | None = None) -> None:
+        if self.scene is None:
+            self.scene = self.load_scene()
+            self.bank = PixelBank(self.scene)
+            self.sampler = self.sampler_factory(self.scene)
+
+    @property
+    def val_views(self) -> list[int]:
+        spec = self.val_views_spec
+        n = self.scene.num_images
+        if isinstance(spec, int):
+            return sorted({int(round(x)) for x in np.linspace(0, n - 1, num=max(spec, 1))})
+        return [int(i) for i in spec if 0 <= int(i) < n]
+
+    def train_dataloader(self) -> DataLoader:
+        return DataLoader(_StepDataset(self.max_steps), batch_size=None, shuffle=False)
+
+    def val_dataloader(self) -> DataLoader:
+        return DataLoader(_ViewDataset(self.bank, self.val_views), batch_size=None, shuffle=False)
+
+    def on_after_batch_transfer(self, batch, dataloader_idx: int):
+        """Training batches arrive as a step number; draw that step's rays on the device."""
+        if self.trainer is not None and self.trainer.training and isinstance(batch, torch.Tensor):
+            step = self.trainer.global_step
+            self.bank.to(batch.device)
+            self.sampler.to(batch.device)
+            index = self.sampler.sample(self.rays_per_batch, step)
+            out = self.bank.rays(index)
+            out["step"] = batch
+            return out
+        return batch

@@ -1,0 +1,60 @@
+"""Logger factories for the `logger` config group; wandb never blocks start-up without a network."""
+
+from __future__ import annotations
+
+import logging
+import netrc
+import os
+from pathlib import Path
+
+log = logging.getLogger(__name__)
+
+
+def wandb_is_logged_in() -> bool:
+    """True when an API key is available (env var or ~/.netrc), i.e. online logging can work."""
+    if os.environ.get("WANDB_API_KEY"):
+        return True
+    try:
+        auth = netrc.netrc(os.environ.get("NETRC", str(Path.home() / ".netrc"))).authenticators("api.wandb.ai")
+    except (FileNotFoundError, netrc.NetrcParseError, OSError):
+        return False
+    return bool(auth and auth[2])
+
+
+def resolve_wandb_mode(mode: str) -> str:
+    """'auto' -> 'online' when logged in, else 'offline'; WANDB_MODE in the environment wins."""
+    env = os.environ.get("WANDB_MODE")
+    if env:
+        return env
+    if mode == "auto":
+        return "online" if wandb_is_logged_in() else "offline"
+    return mode
+
+
+def wandb_logger(
+    save_dir: str,
+    project: str = "ncsdf",
+    name: str | None = None,
+    group: str | None = None,
+    tags: list[str] | None = None,
+    mode: str = "auto",
+    config: dict | None = None,
+):
+    """A Lightning WandbLogger in offline mode unless the user is logged in (sync later with
+    `wandb sync <run dir>/wandb/offline-run-*`)."""
+    import wandb
+    from lightning.pytorch.loggers import WandbLogger
+
+    resolved = resolve_wandb_mode(mode)
+    if resolved == "offline":
+        log.info("wandb: offline mode (not logged in); sync later with `wandb sync %s/wandb/offline-run-*`", save_dir)
+    return WandbLogger(
+        save_dir=save_dir,
+        project=project,
+        name=name,
+        group=group,
+        tags=list(tags) if tags else None,
+        mode=resolved,
+        config=config,
+        settings=wandb.Settings(init_timeout=60, silent=True),
+    )

@@ -1,0 +1,1 @@
+"""torch.nn modules (no Lightning): encodings, geometry, colour, variance."""

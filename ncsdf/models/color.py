@@ -1,0 +1,32 @@
+"""Colour model f_c(x, v, n_sdf, F_g) -> rgb (NeuS / IDR rendering network)."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from ncsdf.models.encoding import FrequencyEncoding
+
+
+def make_mlp(in_dim: int, hidden_dim: int, num_layers: int, out_dim: int, activation: type[nn.Module] = nn.ReLU) -> nn.Sequential:
+    """A plain MLP with `num_layers` hidden layers."""
+    layers: list[nn.Module] = []
+    dim = in_dim
+    for _ in range(num_layers):
+        layers += [nn.Linear(dim, hidden_dim), activation()]
+        dim = hidden_dim
+    layers.append(nn.Linear(dim, out_dim))
+    return nn.Sequential(*layers)
+
+
+class ColorNet(nn.Module):
+    """View-dependent radiance: concat(x, enc(v), n_sdf, F_g) -> 4 hidden layers -> sigmoid rgb."""
+
+    def __init__(self, feature_dim: int, hidden_dim: int = 256, num_layers: int = 4, view_frequencies: int = 4) -> None:
+        super().__init__()
+        self.view_encoding = FrequencyEncoding(3, view_frequencies)
+        self.mlp = make_mlp(3 + self.view_encoding.out_dim + 3 + feature_dim, hidden_dim, num_layers, 3)
+
+    def forward(self, x: torch.Tensor, view_dirs: torch.Tensor, normals: torch.Tensor, features: torch.Tensor) -> torch.Tensor:
+        h = torch.cat([x, self.view_encoding(view_dirs), normals, features], dim=-1)
+        return torch.sigmoid(self.mlp(h))

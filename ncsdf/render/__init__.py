@@ -1,0 +1,1 @@
+"""Stateless rendering functions: rays, ray-box bounds, NeuS sampling, alpha and compositing."""

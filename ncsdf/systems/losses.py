@@ -1,0 +1,30 @@
+"""The losses of paper section 3.5 (eqs. 13-15), on batches of rays."""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+
+
+def color_loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """L_c: L1 between rendered and observed colours, mean over rays and channels."""
+    return (pred - target).abs().mean()
+
+
+def normal_loss(pred: torch.Tensor, prior: torch.Tensor) -> torch.Tensor:
+    """L_n: L1(N, N_prior) + (1 - N . N_prior), with N normalised; both in the camera frame."""
+    pred = F.normalize(pred, dim=-1)
+    prior = F.normalize(prior, dim=-1)
+    l1 = (pred - prior).abs().sum(-1).mean()
+    cos = (1.0 - (pred * prior).sum(-1)).mean()
+    return l1 + cos
+
+
+def eikonal_loss(gradients: torch.Tensor) -> torch.Tensor:
+    """L_e: mean over samples of (|grad s| - 1)^2."""
+    return ((gradients.norm(dim=-1) - 1.0) ** 2).mean()
+
+
+def world_to_camera(vectors: torch.Tensor, rotation_c2w: torch.Tensor) -> torch.Tensor:
+    """R_c2w^T v for per-ray rotations (R, 3, 3) and vectors (R, 3)."""
+    return (rotation_c2w.transpose(-1, -2) @ vectors[..., None])[..., 0]

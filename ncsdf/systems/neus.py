@@ -1,0 +1,187 @@
+"""NeuSSystem: NeuS volume rendering of an SDF trained with colour, prior-normal and eikonal losses.
+
+With lambda_n = 0 it is plain NeuS; with the default lambda_n = lambda_e = 0.1 it is the
+"MLP(baseline)" / prior-guided NeuS of the paper's ablation table.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import lightning as L
+import numpy as np
+import torch
+from torch import nn
+
+from ncsdf.render.rays import near_far_from_box
+from ncsdf.render.volume import SamplingConfig, render_rays
+from ncsdf.systems.losses import color_loss, eikonal_loss, normal_loss, world_to_camera
+from ncsdf.utils.images import depth_to_rgb, log_images, normal_to_rgb, save_png, to_uint8
+
+
+class NonFiniteLossError(RuntimeError):
+    """Training produced non-finite losses too many times in a row."""
+
+
+def warmup_cosine(step: int, warmup_steps: int, max_steps: int, final_ratio: float) -> float:
+    """Learning-rate factor: linear warm-up, then cosine decay to `final_ratio` (NeuS schedule)."""
+    if warmup_steps > 0 and step < warmup_steps:
+        return (step + 1) / warmup_steps
+    progress = min(max(step - warmup_steps, 0) / max(max_steps - warmup_steps, 1), 1.0)
+    return final_ratio + (1.0 - final_ratio) * 0.5 * (1.0 + math.cos(math.pi * progress))
+
+
+class NeuSSystem(L.LightningModule):
+    """Geometry + colour + variance, rendered NeuS-style, optimised with paper eq. 12."""
+
+    def __init__(
+        self,
+        geometry: nn.Module,
+        color: nn.Module,
+        variance: nn.Module,
+        n_samples: int = 64,
+        n_importance: int = 64,
+        up_sample_steps: int = 4,
+        lambda_n: float = 0.1,
+        lambda_e: float = 0.1,
+        lr: float = 1e-3,
+        warmup_steps: int = 500,
+        max_steps: int = 20000,
+        lr_final_ratio: float = 0.05,
+        cos_anneal_steps: int = 0,
+        min_near: float = 0.0,
+        val_chunk: int = 4096,
+        max_nonfinite: int = 20,
+    ) -> None:
+        super().__init__()
+        self.save_hyperparameters(ignore=["geometry", "color", "variance"])
+        self.geometry = geometry
+        self.color = color
+        self.variance = variance
+        self.sampling = SamplingConfig(n_samples=n_samples, n_importance=n_importance, up_sample_steps=up_sample_steps)
+        self._nonfinite_in_row = 0
+
+    # ---- rendering -------------------------------------------------------------------------
+    def cos_anneal_ratio(self) -> float:
+        steps = self.hparams.cos_anneal_steps
+        return 1.0 if steps <= 0 else min(1.0, self.global_step / steps)
+
+    def render(self, rays_o: torch.Tensor, rays_d: torch.Tensor, training: bool) -> dict[str, torch.Tensor]:
+        near, far = near_far_from_box(rays_o, rays_d, min_near=self.hparams.min_near)
+        return render_rays(
+            self.geometry,
+            self.color,
+            self.variance(),
+            rays_o,
+            rays_d,
+            near,
+            far,
+            self.sampling,
+            perturb=training,
+            create_graph=training,
+            cos_anneal_ratio=self.cos_anneal_ratio() if training else 1.0,
+        )
+
+    def supervised_normal(self, out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        """The rendered normal compared with the prior (stage 1: the SDF normal), in world frame."""
+        return out["normal"]
+
+    # ---- training --------------------------------------------------------------------------
+    def on_train_batch_start(self, batch, batch_idx: int) -> None:
+        if hasattr(self.geometry, "update_step"):
+            self.geometry.update_step(self.global_step)
+
+    def compute_losses(self, out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        losses = {"color": color_loss(out["rgb"], batch["rgb"]), "eikonal": eikonal_loss(out["gradients"])}
+        if self.hparams.lambda_n > 0:
+            pred_cam = world_to_camera(self.supervised_normal(out, batch), batch["rotation"])
+            losses["normal"] = normal_loss(pred_cam, batch["normal"])
+        total = losses["color"] + self.hparams.lambda_e * losses["eikonal"]
+        if "normal" in losses:
+            total = total + self.hparams.lambda_n * losses["normal"]
+        losses["total"] = total
+        return losses
+
+    def training_step(self, batch: dict[str, torch.Tensor], batch_idx: int):
+        out = self.render(batch["rays_o"], batch["rays_d"], training=True)
+        losses = self.compute_losses(out, batch)
+        if not torch.isfinite(losses["total"]):
+            self._nonfinite_in_row += 1
+            if self._nonfinite_in_row >= self.hparams.max_nonfinite:
+                raise NonFiniteLossError(
+                    f"training stopped at step {self.global_step}: the loss was non-finite "
+                    f"{self._nonfinite_in_row} steps in a row ({ {k: float(v) for k, v in losses.items()} }); "
+                    "lower the learning rate or check the input data"
+                )
+            return None  # skip this step's update
+        self._nonfinite_in_row = 0
+        bs = batch["rays_o"].shape[0]
+        self.log_dict({f"train/loss_{k}": v for k, v in losses.items()}, batch_size=bs)
+        self.log("train/inv_s", self.variance().detach(), batch_size=bs)
+        self.log("train/psnr", -10.0 * torch.log10(((out["rgb"] - batch["rgb"]) ** 2).mean().detach()), prog_bar=True, batch_size=bs)
+        return losses["total"]
+
+    # ---- validation ------------------------------------------------------------------------
+    def render_image(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """Chunked whole-image rendering; returns per-pixel maps (H*W, C) in camera frame."""
+        chunk = self.hparams.val_chunk
+        parts: dict[str, list[torch.Tensor]] = {}
+        for start in range(0, batch["rays_o"].shape[0], chunk):
+            sl = slice(start, start + chunk)
+            out = self.render(batch["rays_o"][sl], batch["rays_d"][sl], training=False)
+            maps = self.image_maps(out, {k: v[sl] for k, v in batch.items() if torch.is_tensor(v) and v.ndim > 0})
+            for k, v in maps.items():
+                parts.setdefault(k, []).append(v.detach())
+        return {k: torch.cat(v, dim=0) for k, v in parts.items()}
+
+    def image_maps(self, out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """Per-pixel maps shown in validation: rgb, camera-frame SDF normal, depth."""
+        normal = torch.nn.functional.normalize(world_to_camera(out["normal"], batch["rotation"]), dim=-1)
+        return {"rgb": out["rgb"], "normal_sdf": normal, "depth": out["depth"][..., 0]}
+
+    def validation_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> None:
+        h, w = int(batch["height"]), int(batch["width"])
+        maps = self.render_image(batch)
+        mse = ((maps["rgb"] - batch["rgb"]) ** 2).mean()
+        cos = (maps["normal_sdf"] * batch["normal"]).sum(-1).clamp(-1, 1)
+        self.log("val/psnr", -10.0 * torch.log10(mse), batch_size=1)
+        self.log("val/normal_prior_angle_deg", torch.rad2deg(torch.acos(cos)).mean(), batch_size=1)
+        if self.trainer.is_global_zero:
+            self.save_validation_images(maps, batch, h, w, batch_idx)
+
+    def validation_pictures(self, maps: dict[str, torch.Tensor], batch: dict[str, torch.Tensor], h: int, w: int) -> dict[str, torch.Tensor]:
+        return {
+            "rgb": torch.cat([maps["rgb"].reshape(h, w, 3), batch["rgb"].reshape(h, w, 3)], dim=1),
+            "normal_sdf": torch.cat([normal_to_rgb(maps["normal_sdf"].reshape(h, w, 3)), normal_to_rgb(batch["normal"].reshape(h, w, 3))], dim=1),
+            "depth": depth_to_rgb(maps["depth"].reshape(h, w)),
+        }
+
+    def save_validation_images(self, maps, batch, h: int, w: int, view: int) -> None:
+        pictures = self.validation_pictures(maps, batch, h, w)
+        out_dir = Path(self.trainer.default_root_dir) / "val"
+        as_uint8 = {}
+        for name, img in pictures.items():
+            save_png(out_dir / f"step{self.global_step:06d}_view{view:02d}_{name}.png", img)
+            as_uint8[f"view{view:02d}/{name}"] = to_uint8(img)
+        log_images(self.loggers, as_uint8, self.global_step)
+
+    # ---- optimisation ----------------------------------------------------------------------
+    def parameter_groups(self) -> list[dict]:
+        """Optimizer groups; geometry models may define their own (e.g. grids at a higher lr)."""
+        lr = self.hparams.lr
+        if hasattr(self.geometry, "parameter_groups"):
+            groups = list(self.geometry.parameter_groups(lr))
+        else:
+            groups = [{"params": list(self.geometry.parameters()), "lr": lr, "name": "geometry"}]
+        groups.append({"params": list(self.color.parameters()), "lr": lr, "name": "color"})
+        groups.append({"params": list(self.variance.parameters()), "lr": lr, "name": "variance"})
+        return groups
+
+    def configure_optimizers(self):
+        optimizer = torch.optim.Adam(self.parameter_groups(), lr=self.hparams.lr)
+        hp = self.hparams
+        scheduler = torch.optim.lr_scheduler.LambdaLR(
+            optimizer, lambda step: warmup_cosine(step, hp.warmup_steps, hp.max_steps, hp.lr_final_ratio)
+        )
+        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}

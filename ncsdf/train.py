@@ -1,0 +1,107 @@
+"""Build datamodule, system, callbacks, loggers and trainer from the composed config; fit; export; evaluate."""
+
+from __future__ import annotations
+
+import json
+import logging
+import sys
+from pathlib import Path
+
+import lightning as L
+from hydra.utils import instantiate
+from lightning.pytorch.callbacks import LearningRateMonitor, ModelCheckpoint
+from omegaconf import DictConfig, OmegaConf
+
+from ncsdf.data.scene import SceneError
+from ncsdf.systems.neus import NonFiniteLossError
+
+log = logging.getLogger(__name__)
+
+FINISHED_MARKERS = ("mesh.ply", "metrics.json", "checkpoints")
+
+
+def resolve_run_dir(cfg: DictConfig) -> Path:
+    """Hydra's output directory for this run (or cfg.run_dir outside a Hydra app)."""
+    from hydra.core.hydra_config import HydraConfig
+
+    if HydraConfig.initialized():
+        return Path(HydraConfig.get().runtime.output_dir)
+    return Path(cfg.run_dir)
+
+
+def refuse_to_overwrite(run_dir: Path, resuming: bool) -> None:
+    """A run never overwrites an earlier run's outputs."""
+    if resuming:
+        return
+    taken = [m for m in FINISHED_MARKERS if (run_dir / m).exists()]
+    if taken:
+        raise SceneError(
+            f"{run_dir}: already holds the outputs of an earlier run ({', '.join(taken)}); "
+            "choose another hydra.run.dir or resume with ckpt_path=<run>/checkpoints/last.ckpt"
+        )
+
+
+def build_loggers(cfg: DictConfig, run_dir: Path) -> list:
+    loggers = []
+    for name, spec in (cfg.logger or {}).items():
+        if spec is None:
+            continue
+        loggers.append(instantiate(spec, save_dir=str(run_dir)))
+    hparams = OmegaConf.to_container(cfg, resolve=True)
+    for logger in loggers:
+        logger.log_hyperparams(hparams)
+    return loggers
+
+
+def build_callbacks(cfg: DictConfig, run_dir: Path) -> list[L.Callback]:
+    """Config callbacks in order (MeshExport first), then checkpointing, then the evaluator."""
+    callbacks = [instantiate(spec) for spec in (cfg.callbacks or {}).values() if spec is not None]
+    callbacks.append(
+        ModelCheckpoint(dirpath=str(run_dir / "checkpoints"), save_last=True, every_n_train_steps=cfg.schedule.checkpoint_every, save_top_k=0)
+    )
+    callbacks.append(LearningRateMonitor(logging_interval="step"))
+    if cfg.get("eval") is not None:
+        callbacks.append(instantiate(cfg.eval))
+    return callbacks
+
+
+def build(cfg: DictConfig, run_dir: Path) -> tuple[L.Trainer, L.LightningModule, L.LightningDataModule]:
+    """Everything a fit needs, from config alone."""
+    datamodule = instantiate(
+        cfg.dataset,
+        sampler=instantiate(cfg.sampler),
+        rays_per_batch=cfg.schedule.rays_per_batch,
+        max_steps=cfg.schedule.max_steps,
+    )
+    system = instantiate(cfg.system)
+    trainer = L.Trainer(
+        default_root_dir=str(run_dir),
+        max_steps=cfg.schedule.max_steps,
+        val_check_interval=min(cfg.schedule.val_every, cfg.schedule.max_steps),
+        check_val_every_n_epoch=None,
+        num_sanity_val_steps=0,
+        logger=build_loggers(cfg, run_dir) or False,
+        callbacks=build_callbacks(cfg, run_dir),
+        **OmegaConf.to_container(cfg.trainer, resolve=True),
+    )
+    return trainer, system, datamodule
+
+
+def run(cfg: DictConfig) -> float | None:
+    """Train one config; returns the F-score when the evaluator wrote one (for sweepers)."""
+    run_dir = resolve_run_dir(cfg)
+    try:
+        refuse_to_overwrite(run_dir, resuming=cfg.ckpt_path is not None)
+        run_dir.mkdir(parents=True, exist_ok=True)
+        (run_dir / "config_resolved.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
+        L.seed_everything(cfg.seed, workers=True)
+        trainer, system, datamodule = build(cfg, run_dir)
+        trainer.fit(system, datamodule=datamodule, ckpt_path=cfg.ckpt_path)
+    except (SceneError, NonFiniteLossError) as exc:
+        log.error("%s", exc)
+        print(f"error: {exc}", file=sys.stderr)
+        raise SystemExit(1) from None
+    metrics = run_dir / "metrics.json"
+    if metrics.is_file():
+        return float(json.loads(metrics.read_text()).get("fscore", float("nan")))
+    return None
