@@ -89,23 +89,23 @@ class TSDFVolume:
                     touched[c[:, 0], c[:, 1], c[:, 2]] = True
         cells = torch.nonzero(touched)
         slots = self._allocate(cells)
-        # Voxel centres of every touched block, world coordinates.
-        world_block = (cells + torch.as_tensor(self.block_lo, device=dev)) * self.res  # voxel index of corner
-        vidx = world_block[:, None, :] + self._local[None]  # (B, n3, 3)
-        xw = (vidx.double() + 0.5) * self.voxel
-        xc = (xw - t) @ R  # (B, n3, 3)
+        # Camera-space voxel centres of every touched block: block corner (float64) + local offsets.
+        corner = ((cells + torch.as_tensor(self.block_lo, device=dev)) * self.res).double() * self.voxel
+        corner_c = ((corner - t) @ R).float()  # (B, 3)
+        local_c = (((self._local.double() + 0.5) * self.voxel) @ R).float()  # (n3, 3)
+        xc = corner_c[:, None, :] + local_c[None]  # (B, n3, 3)
         zc = xc[..., 2]
         zs = torch.where(zc > 0, zc, torch.ones_like(zc))
-        uf = fx * xc[..., 0] / zs + cx + 0.5
-        vf = fy * xc[..., 1] / zs + cy + 0.5
+        uf = fx * xc[..., 0] / zs + (cx + 0.5)
+        vf = fy * xc[..., 1] / zs + (cy + 0.5)
         inside = (zc > 0) & (uf >= 1e-4) & (uf < w - 1e-4) & (vf >= 1e-4) & (vf < h - 1e-4)
         ui = uf.clamp(0, w - 1).long()
         vi = vf.clamp(0, h - 1).long()
-        dd = d[vi, ui].double()
-        mult = torch.sqrt(((ui - cx) / fx) ** 2 + ((vi - cy) / fy) ** 2 + 1.0)
+        dd = d[vi, ui]
+        mult = torch.sqrt(((ui - cx) / fx) ** 2 + ((vi - cy) / fy) ** 2 + 1.0).float()
         sdf = (dd - zc) * mult
         upd = inside & (dd > 0) & (sdf > -self.trunc)
-        tsdf_new = torch.clamp(sdf / self.trunc, max=1.0).float()
+        tsdf_new = torch.clamp(sdf / self.trunc, max=1.0)
         wt, ts = self.weight[slots], self.tsdf[slots]
         ts = torch.where(upd, (ts * wt + tsdf_new) / (wt + 1.0), ts)
         wt = torch.where(upd, wt + 1.0, wt)
