@@ -1,0 +1,1 @@
+"""Lightning callbacks: StageSwitch, MeshExport, Evaluate, image logging."""
