@@ -5,7 +5,7 @@ hidden_dim: 256
 feature_dim: 256
 num_frequencies: 6
 skip_layers: [4]
-radius: 0.8          # inside-out sphere init: SDF = radius - |x| (positive around the cameras)
+radius: 0.6          # inside-out sphere init: SDF = radius - |x| (positive around the cameras)
 inside_out: true
 weight_norm: true
 softplus_beta: 100.0

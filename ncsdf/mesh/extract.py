@@ -54,7 +54,7 @@ def extract_mesh(
             f"the SDF has no zero crossing in [-{bound}, {bound}]^3 (range {grid.min():.3g}..{grid.max():.3g}); nothing to extract"
         )
     spacing = 2.0 * bound / (resolution - 1)
-    # 'ascent': the "object" side is where values are lower (SDF < 0), so normals point to SDF > 0.
-    verts, faces, _, _ = measure.marching_cubes(grid, level=0.0, spacing=(spacing,) * 3, gradient_direction="ascent")
+    # skimage's default 'descent' orients faces toward increasing values, i.e. toward SDF > 0.
+    verts, faces, _, _ = measure.marching_cubes(grid, level=0.0, spacing=(spacing,) * 3, gradient_direction="descent")
     verts = verts - bound
     return trimesh.Trimesh(vertices=verts, faces=faces, process=False)

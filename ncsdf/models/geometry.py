@@ -82,7 +82,7 @@ class SDFMLP(nn.Module):
             nn.init.normal_(layer.weight, 0.0, math.sqrt(2) / math.sqrt(layer.out_features))
             if i == 0:
                 layer.weight[:, n_id:] = 0.0  # encoded frequencies start silent
-            if i in self.skip_layers:
+            if i in self.skip_layers and in_dim > n_id:
                 layer.weight[:, -(in_dim - n_id):] = 0.0  # skip-concatenated frequencies start silent
 
     def forward(self, encoded: torch.Tensor) -> torch.Tensor:
@@ -106,7 +106,7 @@ class MLPGeometry(Geometry):
         feature_dim: int = 256,
         num_frequencies: int = 6,
         skip_layers: tuple[int, ...] = (4,),
-        radius: float = 0.8,
+        radius: float = 0.6,
         inside_out: bool = True,
         weight_norm: bool = True,
         softplus_beta: float = 100.0,

@@ -3,13 +3,17 @@
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 
 
 def neus_alpha(sdf_prev: torch.Tensor, sdf_next: torch.Tensor, inv_s: torch.Tensor | float) -> torch.Tensor:
-    """alpha = max((Phi(s_i) - Phi(s_{i+1})) / Phi(s_i), 0) with Phi = sigmoid(inv_s * x), in [0, 1]."""
-    prev_cdf = torch.sigmoid(sdf_prev * inv_s)
-    next_cdf = torch.sigmoid(sdf_next * inv_s)
-    return ((prev_cdf - next_cdf + 1e-5) / (prev_cdf + 1e-5)).clamp(0.0, 1.0)
+    """alpha = max((Phi(s_i) - Phi(s_{i+1})) / Phi(s_i), 0) with Phi = sigmoid(inv_s * x), in [0, 1].
+
+    Computed as 1 - exp(log Phi(s_{i+1}) - log Phi(s_i)): exact, and stable deep inside surfaces
+    where both CDFs underflow (NeuS's +1e-5 guards bias alpha there instead).
+    """
+    log_ratio = F.logsigmoid(sdf_next * inv_s) - F.logsigmoid(sdf_prev * inv_s)
+    return (1.0 - torch.exp(log_ratio.clamp_max(0.0))).clamp(0.0, 1.0)
 
 
 def compositing_weights(alpha: torch.Tensor) -> torch.Tensor:

@@ -1,0 +1,100 @@
+"""Multi-resolution voxel-grid feature encoding (paper 3.4 / 4.1), pure torch.
+
+Trilinear interpolation is done by gathering the 8 cell corners from one flat parameter table, so
+autograd gives exact first and second derivatives (the eikonal loss needs d/dparams of d sdf/dx)
+on CPU and GPU alike, which `F.grid_sample` does not (no double backward for 3D).
+
+Storage per level, instant-NGP style: a level whose (res+1)^3 corners fit in `2**log2_hashmap_size`
+rows is stored densely (one row per corner, no collisions); a finer level is hashed into that many
+rows. A large `log2_hashmap_size` therefore gives pure dense grids.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+
+_PRIMES = (1, 2654435761, 805459861)  # instant-NGP spatial hash primes (first one 1: coherent x)
+_CORNERS = torch.tensor([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], dtype=torch.long)
+
+
+def level_resolutions(num_levels: int, min_resolution: int, max_resolution: int) -> list[int]:
+    """Cells per axis of each level: a geometric progression from the coarsest to the finest."""
+    if num_levels == 1:
+        return [int(max_resolution)]
+    growth = math.exp((math.log(max_resolution) - math.log(min_resolution)) / (num_levels - 1))
+    return [int(round(min_resolution * growth**i)) for i in range(num_levels)]
+
+
+class MultiResGrid(nn.Module):
+    """x in [-bound, bound]^3 -> concatenated trilinear features of all levels (..., L * C)."""
+
+    def __init__(
+        self,
+        num_levels: int = 8,
+        features_per_level: int = 4,
+        min_resolution: int = 16,
+        max_resolution: int = 128,
+        log2_hashmap_size: int = 19,
+        bound: float = 1.0,
+        init_std: float = 1e-4,
+    ) -> None:
+        super().__init__()
+        self.num_levels = num_levels
+        self.features_per_level = features_per_level
+        self.bound = bound
+        self.resolutions = level_resolutions(num_levels, min_resolution, max_resolution)
+        table = 2**log2_hashmap_size
+        sizes, hashed = [], []
+        for res in self.resolutions:
+            dense = (res + 1) ** 3
+            sizes.append(min(dense, table))
+            hashed.append(dense > table)
+        offsets = [0]
+        for s in sizes:
+            offsets.append(offsets[-1] + s)
+        self.level_sizes = sizes
+        self.level_hashed = hashed
+        # Small random init: the grids start near zero, so the decoder's geometric init dominates.
+        self.table = nn.Parameter(torch.empty(offsets[-1], features_per_level).uniform_(-init_std, init_std))
+        self.register_buffer("_res", torch.tensor(self.resolutions, dtype=torch.float32), persistent=False)
+        self.register_buffer("_stride", torch.tensor([[1, r + 1, (r + 1) ** 2] for r in self.resolutions], dtype=torch.long), persistent=False)
+        self.register_buffer("_size", torch.tensor(sizes, dtype=torch.long), persistent=False)
+        self.register_buffer("_offset", torch.tensor(offsets[:-1], dtype=torch.long), persistent=False)
+        self.register_buffer("_hashed", torch.tensor(hashed), persistent=False)
+        self.register_buffer("_primes", torch.tensor(_PRIMES, dtype=torch.long), persistent=False)
+        self.register_buffer("_corners", _CORNERS.clone(), persistent=False)
+
+    @property
+    def out_dim(self) -> int:
+        return self.num_levels * self.features_per_level
+
+    def cell_sizes(self) -> list[float]:
+        """Edge length of one cell per level, in the input frame."""
+        return [2.0 * self.bound / r for r in self.resolutions]
+
+    def corner_index(self, corner: torch.Tensor) -> torch.Tensor:
+        """Integer corners (N, L, 8, 3) -> rows of the flat table (N, L, 8)."""
+        dense = (corner * self._stride[:, None, :]).sum(-1)
+        if bool(self._hashed.any()):
+            h = corner * self._primes
+            h = torch.bitwise_xor(torch.bitwise_xor(h[..., 0], h[..., 1]), h[..., 2])
+            dense = torch.where(self._hashed[:, None], h, dense)
+        return torch.remainder(dense, self._size[:, None]) + self._offset[:, None]
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        shape = x.shape[:-1]
+        x = x.reshape(-1, 3)
+        u = ((x / self.bound).clamp(-1.0, 1.0) + 1.0) * 0.5  # [0, 1]
+        pos = u[:, None, :] * self._res[:, None]  # (N, L, 3) in cell units
+        base = torch.minimum(pos.detach().floor(), self._res[:, None] - 1.0)
+        frac = pos - base  # carries the gradient w.r.t. x
+        corner = base.long()[:, :, None, :] + self._corners  # (N, L, 8, 3)
+        c = self._corners.to(frac.dtype)
+        w = (c * frac[:, :, None, :] + (1.0 - c) * (1.0 - frac[:, :, None, :])).prod(-1)  # (N, L, 8)
+        rows = self.corner_index(corner)
+        values = self.table[rows]  # (N, L, 8, C)
+        feat = (w[..., None] * values).sum(-2)  # (N, L, C)
+        return feat.reshape(*shape, self.out_dim)

@@ -1,0 +1,23 @@
+import numpy as np
+import pytest
+import torch
+
+from ncsdf.mesh.extract import extract_mesh, to_world
+
+
+def test_marching_cubes_sphere_faces_free_space_and_scales_to_world():
+    mesh = extract_mesh(lambda p: 0.5 - p.norm(dim=-1, keepdim=True), 48, progress=False, chunk=4096)
+    r = np.linalg.norm(mesh.vertices, axis=1)
+    assert abs(r.mean() - 0.5) < 5e-3
+    # free space (SDF > 0) is inside: faces must point toward the centre
+    assert ((mesh.face_normals * -mesh.triangles_center).sum(1) > 0).all()
+    scale_mat = np.diag([2.0, 2.0, 2.0, 1.0])
+    scale_mat[:3, 3] = [1.0, -2.0, 3.0]
+    world = to_world(mesh, scale_mat)
+    assert abs(np.linalg.norm(world.vertices - [1.0, -2.0, 3.0], axis=1).mean() - 1.0) < 1e-2
+    assert ((world.face_normals * ([1.0, -2.0, 3.0] - world.triangles_center)).sum(1) > 0).all()
+
+
+def test_mesh_of_sdf_without_zero_crossing_is_a_clear_error():
+    with pytest.raises(ValueError, match="no zero crossing"):
+        extract_mesh(lambda p: torch.ones_like(p[..., :1]), 16, progress=False)
