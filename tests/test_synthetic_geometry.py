@@ -133,10 +133,16 @@ def test_gt_mesh_agrees_with_sdf_and_faces_free_space(seed):
     mesh = room.geometry.mesh()
     sdf = room.geometry.sdf(mesh.vertices)
     assert np.abs(sdf).max() < 1e-6  # parts touch but never overlap: no buried vertices
-    # Face normals point into free space: a small step along them has positive SDF.
-    centres = mesh.triangles_center
-    step = room.geometry.sdf(centres + 2e-3 * mesh.face_normals)
-    assert (step > 0).mean() > 0.97  # the rest are contact faces between touching parts
+    # Faces toward free space: no face has solid in front and free space behind. (Contact faces
+    # between touching parts, e.g. a sofa's back against the wall, have solid on both sides.)
+    centres, normals = mesh.triangles_center, mesh.face_normals
+    front = room.geometry.sdf(centres + 2e-3 * normals)
+    back = room.geometry.sdf(centres - 2e-3 * normals)
+    assert not np.any((front < 0) & (back > 0))
+    assert (front > 0).mean() > 0.5
+    for prim in room.geometry.prims:  # each part's own faces point out of its solid
+        m = prim.mesh()
+        assert np.all(prim.sdf(m.triangles_center + 1e-3 * m.face_normals) > 0), prim.name
     np.testing.assert_allclose(mesh.bounds[1] - mesh.bounds[0], room.size, atol=1e-9)
 
 

@@ -166,12 +166,13 @@ class Cylinder(Primitive):
         t_side = np.where(ok & (t_side > _EPS_T) & (np.abs(z_side) <= hl), t_side, np.inf)
         inv = _safe_inverse(dl[:, 2])
         best = t_side
-        for cap in (-hl, hl):
-            t = (cap - ol[:, 2]) * inv
-            x = ol[:, 0] + t * dl[:, 0]
-            y = ol[:, 1] + t * dl[:, 1]
-            t = np.where((t > _EPS_T) & (x * x + y * y <= r * r), t, np.inf)
-            best = np.minimum(best, t)
+        with np.errstate(over="ignore", invalid="ignore"):  # rays parallel to the caps give inf, discarded
+            for cap in (-hl, hl):
+                t = (cap - ol[:, 2]) * inv
+                x = ol[:, 0] + t * dl[:, 0]
+                y = ol[:, 1] + t * dl[:, 1]
+                t = np.where((t > _EPS_T) & (x * x + y * y <= r * r), t, np.inf)
+                best = np.minimum(best, t)
         return best
 
     def normal_at(self, p: np.ndarray) -> np.ndarray:
@@ -268,6 +269,6 @@ class RoomShell(Primitive):
     def mesh(self) -> trimesh.Trimesh:
         tf = np.eye(4)
         tf[:3, 3] = self.center
-        m = trimesh.creation.box(extents=2.0 * self.half, transform=tf)
-        m.invert()  # faces toward the inside of the room (free space)
-        return m
+        box = trimesh.creation.box(extents=2.0 * self.half, transform=tf)
+        # Reversed winding: faces toward the inside of the room (free space).
+        return trimesh.Trimesh(vertices=box.vertices, faces=box.faces[:, ::-1], process=False)
