@@ -96,3 +96,19 @@ def test_config_group_instantiates(name):
         s = cb.settings
         assert (s.tsdf_voxel, s.tsdf_trunc, s.depth_trunc, s.near, s.frame_stride) == (0.01, 0.03, 5.0, 0.05, 10)
         assert (s.width, s.height, s.cull_backfaces, cb.points) == (1296, 968, True, "vertices")
+
+
+def test_empty_exported_mesh_is_recorded_not_raised(tmp_path, caplog):
+    trainer, logger, run = make_run(tmp_path)
+    trimesh.Trimesh(np.zeros((0, 3)), np.zeros((0, 3), int)).export(run / "mesh.ply")
+    with caplog.at_level(logging.ERROR):
+        Evaluate("none", 0.05, "vertices").on_fit_end(trainer, None)
+    m = json.loads((run / "metrics.json").read_text())
+    assert "mesh is empty" in m["error"] and m["run"] == run.name and not logger.calls
+
+
+def test_missing_exported_mesh_is_a_clear_error(tmp_path):
+    trainer, _, run = make_run(tmp_path)
+    (run / "mesh.ply").unlink()
+    with pytest.raises(ValueError, match="mesh.ply: no exported mesh"):
+        Evaluate("none", 0.05, "vertices").on_fit_end(trainer, None)

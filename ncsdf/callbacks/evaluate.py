@@ -53,7 +53,8 @@ class Evaluate(pl.Callback):
             log.warning("Evaluate: scene %s has no GT mesh; skipping mesh evaluation", scene.name)
             return
         self.result_payload = self.evaluate_run(Path(trainer.default_root_dir), scene, pl_module)
-        self._log(trainer, self.result_payload)
+        if "error" not in self.result_payload:
+            self._log(trainer, self.result_payload)
 
     def evaluate_run(self, run_dir: Path, scene, pl_module: pl.LightningModule | None = None) -> dict:
         """Evaluate `run_dir/mesh.ply` against `scene`'s GT; write metrics.json and pictures; return the payload."""
@@ -61,7 +62,6 @@ class Evaluate(pl.Callback):
         if not mesh_path.is_file():
             raise MeshEvalError(f"{mesh_path}: no exported mesh to evaluate (MeshExport must run before Evaluate)")
         need_faces = self.points == "surface" or self.protocol == "visibility"
-        pred = load_mesh(mesh_path, need_faces=need_faces or self.protocol == "monosdf")
         gt = load_mesh(scene.gt_mesh_path, need_faces=need_faces)
         cameras = None
         if self.protocol != "none":
@@ -71,11 +71,19 @@ class Evaluate(pl.Callback):
             else:
                 cameras = cameras_from_scene(scene)
         self.settings.device = self._device(pl_module)
-        result = evaluate_meshes(pred, gt, self.protocol, cameras, self.points, self.threshold, self.settings,
-                                 vertex_masks=self.write_pictures)
-        payload = {**result.to_json(), "run": run_dir.name, "run_dir": str(run_dir), "scene": scene.name,
-                   "pred": str(mesh_path), "gt": str(scene.gt_mesh_path),
-                   "num_cameras": len(cameras) if cameras is not None else 0}
+        identity = {"run": run_dir.name, "run_dir": str(run_dir), "scene": scene.name, "pred": str(mesh_path),
+                    "gt": str(scene.gt_mesh_path), "num_cameras": len(cameras) if cameras is not None else 0}
+        try:
+            pred = load_mesh(mesh_path, need_faces=need_faces or self.protocol == "monosdf")
+            result = evaluate_meshes(pred, gt, self.protocol, cameras, self.points, self.threshold, self.settings,
+                                     vertex_masks=self.write_pictures)
+        except MeshEvalError as exc:
+            # A run whose mesh is empty or unseen is a result, not a crash: record why and move on.
+            log.error("Evaluate: %s", exc)
+            payload = {"error": str(exc), "protocol": self.protocol, "threshold": self.threshold, **identity}
+            write_json(payload, run_dir / "metrics.json")
+            return payload
+        payload = {**result.to_json(), **identity}
         if self.write_pictures:
             from ncsdf.eval.visualize import write_pictures
 
