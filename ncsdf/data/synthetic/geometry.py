@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import trimesh
 
-from ncsdf.data.synthetic.primitives import Primitive, RoomShell
+from ncsdf.data.synthetic.primitives import Primitive, RoomShell, max3, min3, norm3
 
 
 @dataclass
@@ -45,13 +45,13 @@ def _aabb_entry(o: np.ndarray, d: np.ndarray, lo: np.ndarray, hi: np.ndarray) ->
     """Distance at which each ray enters the box (0 if it starts inside, inf if it misses)."""
     inv = 1.0 / np.where(np.abs(d) < 1e-300, 1e-300, d)
     t1, t2 = (lo - o) * inv, (hi - o) * inv
-    t_near = np.maximum(np.minimum(t1, t2).max(axis=-1), 0.0)
-    t_far = np.maximum(t1, t2).min(axis=-1)
+    t_near = np.maximum(max3(np.minimum(t1, t2)), 0.0)
+    t_far = min3(np.maximum(t1, t2))
     return np.where(t_near <= t_far, t_near, np.inf)
 
 
 def _aabb_distance(p: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    return np.linalg.norm(np.maximum(np.maximum(lo - p, p - hi), 0.0), axis=-1)
+    return norm3(np.maximum(np.maximum(lo - p, p - hi), 0.0))
 
 
 class SceneGeometry:

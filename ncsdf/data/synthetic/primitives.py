@@ -73,6 +73,19 @@ class Primitive:
         raise NotImplementedError
 
 
+def max3(a: np.ndarray) -> np.ndarray:
+    """Row-wise max of an (N, 3) array (much faster than a reduction over a length-3 axis)."""
+    return np.maximum(np.maximum(a[:, 0], a[:, 1]), a[:, 2])
+
+
+def min3(a: np.ndarray) -> np.ndarray:
+    return np.minimum(np.minimum(a[:, 0], a[:, 1]), a[:, 2])
+
+
+def norm3(a: np.ndarray) -> np.ndarray:
+    return np.sqrt(a[:, 0] * a[:, 0] + a[:, 1] * a[:, 1] + a[:, 2] * a[:, 2])
+
+
 def _safe_inverse(d: np.ndarray) -> np.ndarray:
     """1/d with zero components replaced by a huge value of positive sign (slab-test safe)."""
     dd = np.where(np.abs(d) < 1e-300, 1e-300, d)
@@ -81,8 +94,7 @@ def _safe_inverse(d: np.ndarray) -> np.ndarray:
 
 def _box_sdf_local(q: np.ndarray, half: np.ndarray) -> np.ndarray:
     dq = np.abs(q) - half
-    outside = np.linalg.norm(np.maximum(dq, 0.0), axis=-1)
-    return outside + np.minimum(dq.max(axis=-1), 0.0)
+    return norm3(np.maximum(dq, 0.0)) + np.minimum(max3(dq), 0.0)
 
 
 def _box_corners(center: np.ndarray, rotation: np.ndarray, half: np.ndarray) -> np.ndarray:
@@ -109,8 +121,8 @@ class Box(Primitive):
         ol, inv = self.to_local(o), _safe_inverse(self.dir_to_local(d))
         t1 = (-self.half - ol) * inv
         t2 = (self.half - ol) * inv
-        t_near = np.minimum(t1, t2).max(axis=-1)
-        t_far = np.maximum(t1, t2).min(axis=-1)
+        t_near = max3(np.minimum(t1, t2))
+        t_far = min3(np.maximum(t1, t2))
         hit = (t_near <= t_far) & (t_near > _EPS_T)
         return np.where(hit, t_near, np.inf)
 
@@ -211,7 +223,7 @@ class Sphere(Primitive):
             raise ValueError(f"sphere {self.name!r}: radius must be positive")
 
     def sdf(self, p: np.ndarray) -> np.ndarray:
-        return np.linalg.norm(p - self.center, axis=-1) - self.radius
+        return norm3(p - self.center) - self.radius
 
     def intersect(self, o: np.ndarray, d: np.ndarray) -> np.ndarray:
         oc = o - self.center
@@ -252,7 +264,7 @@ class RoomShell(Primitive):
     def intersect(self, o: np.ndarray, d: np.ndarray) -> np.ndarray:
         ol = o - self.center
         inv = _safe_inverse(d)
-        t_exit = np.maximum((-self.half - ol) * inv, (self.half - ol) * inv).min(axis=-1)
+        t_exit = min3(np.maximum((-self.half - ol) * inv, (self.half - ol) * inv))
         return np.where(t_exit > _EPS_T, t_exit, np.inf)
 
     def normal_at(self, p: np.ndarray) -> np.ndarray:

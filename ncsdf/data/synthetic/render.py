@@ -18,7 +18,7 @@ from ncsdf.data.synthetic.geometry import SceneGeometry
 from ncsdf.data.synthetic.layout import Decor
 from ncsdf.data.synthetic.materials import MaterialTable
 
-_CHUNK = 1 << 17
+_CHUNK = 1 << 15  # rays per batch: large enough to vectorise, small enough to stay in cache
 _AO_STEPS = ((0.04, 0.35), (0.12, 0.3), (0.3, 0.25))  # (distance along the normal, weight)
 
 
