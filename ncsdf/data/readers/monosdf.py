@@ -12,6 +12,16 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from ncsdf.data.readers.common import (
+    decode_monosdf_normal,
+    load_depths,
+    load_images,
+    load_normals,
+    load_npy,
+    read_image_u8,
+    require_dir,
+    require_file,
+)
 from ncsdf.data.scene import Scene, SceneError
 
 
@@ -28,102 +38,95 @@ def decompose_projection(P: np.ndarray, where: str) -> tuple[np.ndarray, np.ndar
     c2w = np.eye(4)
     c2w[:3, :3] = R.T
     c2w[:3, 3] = (t[:3] / t[3])[:, 0]
+    if K[0, 0] <= 0 or K[1, 1] <= 0 or np.linalg.det(R) < 0:
+        raise SceneError(f"{where}: camera matrix does not decompose into K with fx, fy > 0 and a rotation "
+                         f"(got fx={K[0, 0]:.3g}, fy={K[1, 1]:.3g}, det R={np.linalg.det(R):.3g})")
     return K, c2w
-
-
-def _frame_files(root: Path, suffix: str) -> list[Path]:
-    return sorted(root.glob(f"*{suffix}"))
 
 
 def load_rgb(path: Path) -> np.ndarray:
     """Read an 8-bit image as (H, W, 3) float32 RGB in [0, 1]."""
-    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if bgr is None:
-        raise SceneError(f"{path}: cannot be read as an image")
-    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB).astype(np.float32) / 255.0
+    return read_image_u8(Path(path)).astype(np.float32) / 255.0
 
 
 def load_monosdf_normal(path: Path, height: int, width: int) -> np.ndarray:
     """Read a (3, H, W) [0, 1] normal file as (H, W, 3) unit vectors in [-1, 1]."""
+    path = Path(path)
+    return decode_monosdf_normal(load_npy(path, "normal prior"), path, height, width)[0]
+
+
+def _frames(root: Path, suffix: str) -> dict[str, Path]:
+    """Frame id (file name without the suffix) -> path, for every `*<suffix>` in root."""
+    return {p.name[: -len(suffix)]: p for p in sorted(root.glob(f"*{suffix}"))}
+
+
+def _paired(root: Path, rgb: dict[str, Path], other: dict[str, Path], suffix: str) -> list[Path]:
+    """`other`'s files in rgb order; a count mismatch or an unpaired frame id is an error naming it."""
+    if len(other) != len(rgb):
+        raise SceneError(f"{root}: {len(rgb)} *_rgb.png images but {len(other)} *{suffix} files")
+    missing = [k for k in rgb if k not in other]
+    if missing:
+        raise SceneError(f"{root / (missing[0] + suffix)}: missing (the {suffix} file of {rgb[missing[0]].name})")
+    return [other[k] for k in rgb]
+
+
+def read_monosdf_cameras(cam_file: Path, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """K (n,3,3), normalized c2w (n,4,4) and scale_mat (4,4) from cameras.npz for n images."""
+    require_file(cam_file, "camera file (cameras.npz with world_mat_i and scale_mat_i)")
     try:
-        raw = np.load(path)
-    except Exception as exc:  # noqa: BLE001 - any unreadable file gets one clear message
-        raise SceneError(f"{path}: cannot be read as a .npy array ({exc})") from None
-    if raw.shape != (3, height, width):
-        raise SceneError(f"{path}: normal prior must have shape (3, {height}, {width}), got {raw.shape}")
-    if not np.all(np.isfinite(raw)):
-        raise SceneError(f"{path}: normal prior has non-finite values")
-    if raw.min() < -1e-3 or raw.max() > 1 + 1e-3:
-        raise SceneError(
-            f"{path}: normal prior values must lie in [0, 1] (MonoSDF stores n*0.5+0.5), "
-            f"got range {raw.min():.3f}..{raw.max():.3f}"
-        )
-    normal = raw.transpose(1, 2, 0).astype(np.float32) * 2.0 - 1.0
-    norm = np.linalg.norm(normal, axis=-1, keepdims=True)
-    if np.abs(norm - 1.0).max() > 0.05:
-        raise SceneError(f"{path}: normal prior vectors are not unit length (norms {norm.min():.3f}..{norm.max():.3f})")
-    return normal / np.maximum(norm, 1e-8)
-
-
-def read_monosdf(root: str | Path, name: str | None = None, load_depth: bool = True) -> Scene:
-    """Load a scene directory in MonoSDF format into a validated Scene."""
-    root = Path(root)
-    if not root.is_dir():
-        raise SceneError(f"{root}: scene directory does not exist")
-    cam_file = root / "cameras.npz"
-    if not cam_file.is_file():
-        raise SceneError(f"{cam_file}: missing camera file")
-    rgb_files = _frame_files(root, "_rgb.png")
-    normal_files = _frame_files(root, "_normal.npy")
-    depth_files = _frame_files(root, "_depth.npy") if load_depth else []
-    if not rgb_files:
-        raise SceneError(f"{root}: no *_rgb.png images found")
-    if len(normal_files) != len(rgb_files):
-        raise SceneError(f"{root}: {len(rgb_files)} *_rgb.png images but {len(normal_files)} *_normal.npy priors")
-    if depth_files and len(depth_files) != len(rgb_files):
-        raise SceneError(f"{root}: {len(rgb_files)} *_rgb.png images but {len(depth_files)} *_depth.npy priors")
-    cams = np.load(cam_file)
-    n = len(rgb_files)
+        cams = dict(np.load(cam_file))
+    except Exception as exc:  # noqa: BLE001
+        raise SceneError(f"{cam_file}: cannot be read as an .npz archive ({exc})") from None
     missing = [i for i in range(n) if f"world_mat_{i}" not in cams or f"scale_mat_{i}" not in cams]
     if missing:
         raise SceneError(f"{cam_file}: {n} images but no world_mat/scale_mat for indices {missing[:10]}")
-
-    images = []
-    for path in rgb_files:
-        img = load_rgb(path)
-        if images and img.shape != images[0].shape:
-            raise SceneError(f"{path}: image size {img.shape[:2]} differs from {rgb_files[0].name} {images[0].shape[:2]}")
-        images.append(img)
-    h, w = images[0].shape[:2]
-    normals = [load_monosdf_normal(p, h, w) for p in normal_files]
-    depths = None
-    if depth_files:
-        depths = []
-        for path in depth_files:
-            d = np.load(path).astype(np.float32)
-            if d.shape != (h, w):
-                raise SceneError(f"{path}: depth prior must have shape ({h}, {w}), got {d.shape}")
-            depths.append(d)
-        depths = np.stack(depths)
-
-    Ks, c2ws = [], []
-    scale_mat = cams["scale_mat_0"].astype(np.float64)
+    extra = sorted(int(k[10:]) for k in cams if k.startswith("world_mat_") and k[10:].isdigit() and int(k[10:]) >= n)
+    if extra:
+        raise SceneError(f"{cam_file}: {n} images but {n + len(extra)} cameras (world_mat_{extra[0]} has no image)")
+    Ks, c2ws = np.empty((n, 3, 3)), np.empty((n, 4, 4))
     for i in range(n):
-        P = (cams[f"world_mat_{i}"] @ cams[f"scale_mat_{i}"])[:3, :4]
-        K, c2w = decompose_projection(P, f"{cam_file} (world_mat_{i} @ scale_mat_{i})")
-        Ks.append(K)
-        c2ws.append(c2w)
+        wm, sm = np.asarray(cams[f"world_mat_{i}"], np.float64), np.asarray(cams[f"scale_mat_{i}"], np.float64)
+        if wm.shape not in ((4, 4), (3, 4)) or sm.shape != (4, 4):
+            raise SceneError(f"{cam_file}: world_mat_{i} must be 4x4 (or 3x4) and scale_mat_{i} 4x4, "
+                             f"got {wm.shape} and {sm.shape}")
+        if not (np.all(np.isfinite(wm)) and np.all(np.isfinite(sm))):
+            raise SceneError(f"{cam_file}: world_mat_{i} or scale_mat_{i} has non-finite values (a lost-tracking pose?)")
+        P = wm[:3, :4] @ sm
+        Ks[i], c2ws[i] = decompose_projection(P, f"{cam_file} (world_mat_{i} @ scale_mat_{i})")
+    scale_mat = np.asarray(cams["scale_mat_0"], np.float64)
+    if not np.all(np.isfinite(scale_mat)) or abs(np.linalg.det(scale_mat[:3, :3])) < 1e-12:
+        raise SceneError(f"{cam_file}: scale_mat_0 must be finite and invertible")
+    return Ks, c2ws, scale_mat
+
+
+def read_monosdf(root: str | Path, name: str | None = None, load_depth: bool = True) -> Scene:
+    """Load a scene directory in MonoSDF format into a validated Scene (decoding on a thread pool)."""
+    root = Path(root)
+    require_dir(root, "scene directory")
+    cam_file = require_file(root / "cameras.npz", "camera file (cameras.npz with world_mat_i and scale_mat_i)")
+    rgb = _frames(root, "_rgb.png")
+    if not rgb:
+        raise SceneError(f"{root}: no *_rgb.png images found")
+    normal_files = _paired(root, rgb, _frames(root, "_normal.npy"), "_normal.npy")
+    depth_found = _frames(root, "_depth.npy") if load_depth else {}
+    depth_files = _paired(root, rgb, depth_found, "_depth.npy") if depth_found else []
+    Ks, c2ws, scale_mat = read_monosdf_cameras(cam_file, len(rgb))
+    images = load_images(list(rgb.values()))
+    h, w = images.shape[1:3]
+    normals, stats = load_normals(normal_files, h, w)
+    depths = load_depths(depth_files, h, w) if depth_files else None
     gt = root / "gt_mesh.ply"
     return Scene(
         name=name or root.name,
-        images=np.stack(images),
-        normals=np.stack(normals),
-        K=np.stack(Ks).astype(np.float32),
-        c2w=np.stack(c2ws).astype(np.float32),
+        images=images,
+        normals=normals,
+        K=Ks.astype(np.float32),
+        c2w=c2ws.astype(np.float32),
         scale_mat=scale_mat,
         depths=depths,
         gt_mesh_path=gt if gt.is_file() else None,
         root=root,
+        extras={"format": "monosdf", "frames": [p.name for p in rgb.values()], **stats},
     )
 
 

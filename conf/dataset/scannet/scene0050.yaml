@@ -1,0 +1,9 @@
+# ScanNet scene0050_00 as preprocessed by MonoSDF (${data_root}/scannet/scan1, 384x384, OmniData normals).
+# Protocol: evaluate with eval=monosdf (GT: scannet/GTmesh_lowres/0050_00.obj; cameras: scan1/pose, scan1/intrinsic).
+_target_: ncsdf.data.scannet.ScanNetDataModule
+data_root: ${oc.env:NCSDF_DATA,data}
+scene_id: scene0050_00
+load_depth: false
+require_eval_assets: true
+eval_protocol: monosdf
+val_views: 2

@@ -1,0 +1,9 @@
+# ScanNet scene0580_00 as preprocessed by MonoSDF (${data_root}/scannet/scan3, 384x384, OmniData normals).
+# Protocol: evaluate with eval=monosdf (GT: scannet/GTmesh_lowres/0580_00.obj; cameras: scan3/pose, scan3/intrinsic).
+_target_: ncsdf.data.scannet.ScanNetDataModule
+data_root: ${oc.env:NCSDF_DATA,data}
+scene_id: scene0580_00
+load_depth: false
+require_eval_assets: true
+eval_protocol: monosdf
+val_views: 2
