@@ -16,7 +16,7 @@ from ncsdf.eval.report import format_table, write_json
 
 def build_parser() -> argparse.ArgumentParser:
     d = EvalSettings()
-    p = argparse.ArgumentParser(prog="ncsdf-eval", description=__doc__.split("\n")[0].strip("`: "))
+    p = argparse.ArgumentParser(prog="ncsdf-eval", description="Score a mesh against a GT mesh (acc, comp, prec, recall, F-score, Chamfer, NC).")
     p.add_argument("pred", type=Path, help="predicted mesh (metric world)")
     p.add_argument("gt", type=Path, help="ground-truth mesh (metric world)")
     p.add_argument("--scene", type=Path, help="scene folder with the evaluation cameras: ScanNet layout "
