@@ -106,3 +106,20 @@ def test_icl_gt_sim_convention_with_negative_fy(tmp_path):
         assert scene.K[i, 1, 1] > 0
         assert np.allclose(pix[:2] / pix[2], [u, v], atol=1e-3)
         assert np.linalg.det(scene.c2w_world()[i][:3, :3]) > 0
+
+
+def test_icl_tum_trajectory_with_alignment(truth, tmp_path):
+    """A `.gt.freiburg` file (TUM: t tx ty tz qx qy qz qw, OpenCV camera) plus pose_to_world recovers the cameras."""
+    from scipy.spatial.transform import Rotation
+
+    root = write_icl(truth, tmp_path / "lr_kt1", trajectory=1)
+    align = np.eye(4)
+    align[:3, :3] = Rotation.from_euler("z", 90, degrees=True).as_matrix()
+    align[:3, 3] = [0.5, -1.0, 0.2]
+    tum_c2w = np.linalg.inv(align) @ truth.c2w_world()
+    q = Rotation.from_matrix(tum_c2w[:, :3, :3]).as_quat()  # x, y, z, w (TUM order)
+    rows = np.c_[np.arange(truth.num_images), tum_c2w[:, :3, 3], q]
+    np.savetxt(root / "livingRoom1.gt.freiburg", rows, fmt="%.10f", header="timestamp tx ty tz qx qy qz qw")
+    scene = read_icl(root, pose_format="freiburg", pose_to_world=align.tolist())
+    points = np.array([[1.9, 0.4, 0.2], [-1.2, 1.4, -0.3]])
+    assert np.allclose(project(scene, points), project(truth, points), atol=1e-3)

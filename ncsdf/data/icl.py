@@ -22,14 +22,15 @@ class ICLDataModule(SceneDataModule):
     def __init__(self, data_root: str = "data", trajectory: int = 0, pose_format: str = "sim",
                  normal_dir: str = "normal", depth_dir: str | None = None, frame_stride: int = 10,
                  max_frames: int | None = None, norm_margin: float = 3.0,
-                 gt_mesh: str | None = None, eval_protocol: str = "visibility", **base_kwargs) -> None:
+                 pose_to_world: list[list[float]] | None = None, gt_mesh: str | None = None,
+                 eval_protocol: str = "visibility", **base_kwargs) -> None:
         super().__init__(**base_kwargs)
         if trajectory not in (0, 1, 2, 3):
             raise ValueError(f"ICL-NUIM living room has trajectories 0..3, got {trajectory}")
         self.data_root, self.trajectory, self.pose_format = data_root, trajectory, pose_format
         self.normal_dir, self.depth_dir = normal_dir, depth_dir
         self.frame_stride, self.max_frames, self.norm_margin = frame_stride, max_frames, norm_margin
-        self.gt_mesh, self.eval_protocol = gt_mesh, eval_protocol
+        self.pose_to_world, self.gt_mesh, self.eval_protocol = pose_to_world, gt_mesh, eval_protocol
 
     def load_scene(self) -> Scene:
         base = Path(self.data_root).expanduser() / "icl"
@@ -42,4 +43,5 @@ class ICLDataModule(SceneDataModule):
             raise SceneError(f"{gt}: missing GT mesh; " + DOWNLOAD_HINT.format(k=self.trajectory))
         return read_icl(root, name=f"icl_lr_kt{self.trajectory}", pose_format=self.pose_format,
                         normal_dir=self.normal_dir, depth_dir=self.depth_dir, frame_stride=self.frame_stride,
-                        max_frames=self.max_frames, norm_margin=self.norm_margin, gt_mesh=gt)
+                        max_frames=self.max_frames, norm_margin=self.norm_margin,
+                        pose_to_world=self.pose_to_world, gt_mesh=gt)

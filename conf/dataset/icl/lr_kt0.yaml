@@ -9,6 +9,7 @@ depth_dir: null
 frame_stride: 10          # every 10th frame
 max_frames: null
 norm_margin: 3.0          # MonoSDF normalisation: scale = 2 / (camera extent + norm_margin)
+pose_to_world: null      # freiburg only: 4x4 TUM world -> living-room.obj frame
 gt_mesh: null             # default <data_root>/icl/living_room_obj_mtl/living-room.obj
 eval_protocol: visibility
 val_views: 2

@@ -161,8 +161,12 @@ def read_icl(
     if pose_format == "sim":
         c2w = sim_to_opencv(poses)
     else:
-        align = np.eye(4) if pose_to_world is None else np.asarray(pose_to_world, dtype=np.float64)
+        align = np.eye(4) if pose_to_world is None else np.array([[float(x) for x in row] for row in pose_to_world])
+        if align.shape != (4, 4) or not np.all(np.isfinite(align)):
+            raise SceneError(f"pose_to_world must be a finite 4x4 matrix, got shape {align.shape}")
         c2w = align @ poses
+        for i, k in enumerate(keep):
+            check_pose(c2w[i], f"{pose_path} (frame {k}, after pose_to_world)")
     prior_dir = require_dir(root / normal_dir, f"normal prior folder ({normal_dir}/<frame>.npy, see docs/datasets.md)")
     normal_files = [prior_dir / f"{p.stem}.npy" for p in rgb]
     depth_files = [root / depth_dir / f"{p.stem}.npy" for p in rgb] if depth_dir else []
