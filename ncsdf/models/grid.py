@@ -52,7 +52,7 @@ class GridGeometry(Geometry):
         max_resolution: int = 128,
         log2_hashmap_size: int = 19,
         feature_dim: int = 64,
-        decoder_hidden_dim: int = 64,
+        decoder_hidden_dim: int = 128,
         decoder_layers: int = 2,
         radius: float = 0.8,
         inside_out: bool = True,

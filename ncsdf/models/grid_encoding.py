@@ -61,11 +61,14 @@ class MultiResGrid(nn.Module):
         self.table = nn.Parameter(torch.empty(offsets[-1], features_per_level).uniform_(-init_std, init_std))
         self.register_buffer("_res", torch.tensor(self.resolutions, dtype=torch.float32), persistent=False)
         self.register_buffer("_stride", torch.tensor([[1, r + 1, (r + 1) ** 2] for r in self.resolutions], dtype=torch.long), persistent=False)
-        self.register_buffer("_size", torch.tensor(sizes, dtype=torch.long), persistent=False)
         self.register_buffer("_offset", torch.tensor(offsets[:-1], dtype=torch.long), persistent=False)
         self.register_buffer("_hashed", torch.tensor(hashed), persistent=False)
         self.register_buffer("_primes", torch.tensor(_PRIMES, dtype=torch.long), persistent=False)
-        self.register_buffer("_corners", _CORNERS.clone(), persistent=False)
+        self.register_buffer("_corners_t", torch.tensor([0, 1], dtype=torch.long), persistent=False)
+        corner_offset = (self._stride @ _CORNERS.T).contiguous()  # (L, 8): row offset of each corner
+        self.register_buffer("_corner_offset", corner_offset, persistent=False)
+        self.register_buffer("_mask", torch.tensor([s - 1 for s in sizes], dtype=torch.long), persistent=False)
+        self._any_hashed = any(hashed)
 
     @property
     def out_dim(self) -> int:
@@ -75,14 +78,15 @@ class MultiResGrid(nn.Module):
         """Edge length of one cell per level, in the input frame."""
         return [2.0 * self.bound / r for r in self.resolutions]
 
-    def corner_index(self, corner: torch.Tensor) -> torch.Tensor:
-        """Integer corners (N, L, 8, 3) -> rows of the flat table (N, L, 8)."""
-        dense = (corner * self._stride[:, None, :]).sum(-1)
-        if bool(self._hashed.any()):
-            h = corner * self._primes
-            h = torch.bitwise_xor(torch.bitwise_xor(h[..., 0], h[..., 1]), h[..., 2])
+    def corner_index(self, base: torch.Tensor) -> torch.Tensor:
+        """Lower cell corners (N, L, 3) -> table rows of the cell's 8 corners (N, L, 8)."""
+        dense = (base * self._stride).sum(-1)[..., None] + self._corner_offset  # (N, L, 8)
+        if self._any_hashed:
+            h = (base[..., None] + self._corners_t) * self._primes[:, None]  # (N, L, 3, 2)
+            h = h[..., 0, :, None, None] ^ h[..., 1, None, :, None] ^ h[..., 2, None, None, :]
+            h = h.reshape(*base.shape[:-1], 8) & self._mask[:, None]
             dense = torch.where(self._hashed[:, None], h, dense)
-        return torch.remainder(dense, self._size[:, None]) + self._offset[:, None]
+        return dense + self._offset[:, None]
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         shape = x.shape[:-1]
@@ -91,10 +95,9 @@ class MultiResGrid(nn.Module):
         pos = u[:, None, :] * self._res[:, None]  # (N, L, 3) in cell units
         base = torch.minimum(pos.detach().floor(), self._res[:, None] - 1.0)
         frac = pos - base  # carries the gradient w.r.t. x
-        corner = base.long()[:, :, None, :] + self._corners  # (N, L, 8, 3)
-        c = self._corners.to(frac.dtype)
-        w = (c * frac[:, :, None, :] + (1.0 - c) * (1.0 - frac[:, :, None, :])).prod(-1)  # (N, L, 8)
-        rows = self.corner_index(corner)
-        values = self.table[rows]  # (N, L, 8, C)
-        feat = (w[..., None] * values).sum(-2)  # (N, L, C)
+        wa = torch.stack([1.0 - frac, frac], dim=-1)  # (N, L, 3, 2) per-axis linear weights
+        w = (wa[..., 0, :, None, None] * wa[..., 1, None, :, None] * wa[..., 2, None, None, :]).reshape(*frac.shape[:-1], 8)
+        rows = self.corner_index(base.long())
+        values = self.table[rows].reshape(-1, 8, self.features_per_level)  # (N * L, 8, C)
+        feat = torch.bmm(w.reshape(-1, 1, 8), values)  # weighted corner sum; bmm beats mul+sum on CPU
         return feat.reshape(*shape, self.out_dim)

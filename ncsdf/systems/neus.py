@@ -120,6 +120,9 @@ class NeuSSystem(L.LightningModule):
         self.log_dict({f"train/loss_{k}": v for k, v in losses.items()}, batch_size=bs)
         self.log("train/inv_s", self.variance().detach(), batch_size=bs)
         self.log("train/psnr", -10.0 * torch.log10(((out["rgb"] - batch["rgb"]) ** 2).mean().detach()), prog_bar=True, batch_size=bs)
+        sampler = getattr(getattr(self._trainer, "datamodule", None), "sampler", None)
+        if sampler is not None:  # pixel-sampler schedules (e.g. IPS r and l_i)
+            self.log_dict({f"train/{k}": v for k, v in sampler.log_values(self.global_step).items()}, batch_size=bs)
         return losses["total"]
 
     # ---- validation ------------------------------------------------------------------------
