@@ -1,5 +1,6 @@
 # Top-level config. Every option of a group below is a working choice; see README "Config groups".
 defaults:
+  - eval: visibility     # a dataset config may override this (ScanNet selects monosdf)
   - dataset: analytic/tiny
   - geometry: mlp
   - sampler: random

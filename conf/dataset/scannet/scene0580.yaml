@@ -1,5 +1,8 @@
 # ScanNet scene0580_00 as preprocessed by MonoSDF (${data_root}/scannet/scan3, 384x384, OmniData normals).
-# Protocol: evaluate with eval=monosdf (GT: scannet/GTmesh_lowres/0580_00.obj; cameras: scan3/pose, scan3/intrinsic).
+# Protocol: eval=monosdf (selected below) (GT: scannet/GTmesh_lowres/0580_00.obj; cameras: scan3/pose, scan3/intrinsic).
+defaults:
+  - override /eval@_global_.eval: monosdf   # the ScanNet protocol of MonoSDF / ManhattanSDF
+  - _self_
 _target_: ncsdf.data.scannet.ScanNetDataModule
 data_root: ${oc.env:NCSDF_DATA,data}
 scene_id: scene0580_00

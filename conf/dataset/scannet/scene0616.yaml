@@ -1,5 +1,8 @@
 # ScanNet scene0616_00 as preprocessed by MonoSDF (${data_root}/scannet/scan4, 384x384, OmniData normals).
-# Protocol: evaluate with eval=monosdf (GT: scannet/GTmesh_lowres/0616_00.obj; cameras: scan4/pose, scan4/intrinsic).
+# Protocol: eval=monosdf (selected below) (GT: scannet/GTmesh_lowres/0616_00.obj; cameras: scan4/pose, scan4/intrinsic).
+defaults:
+  - override /eval@_global_.eval: monosdf   # the ScanNet protocol of MonoSDF / ManhattanSDF
+  - _self_
 _target_: ncsdf.data.scannet.ScanNetDataModule
 data_root: ${oc.env:NCSDF_DATA,data}
 scene_id: scene0616_00
