@@ -10,6 +10,7 @@ defaults:
   - _self_
 
 seed: 0
+stage2_start: ${schedule.stage2_start}   # nc=on: first step of stage 2 (normal compensation)
 ckpt_path: null          # resume from a checkpoint (e.g. <run>/checkpoints/last.ckpt)
 output_root: outputs
 run_dir: ${output_root}/manual   # used only outside a Hydra app (tests, notebooks)

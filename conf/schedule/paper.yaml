@@ -1,4 +1,5 @@
 # Paper schedule (section 4.1): 1024 rays, lr 1e-3 with Adam; ~20k stage-1 + 60-80k stage-2 steps.
+stage2_start: 20000      # paper 4.1: ~20k steps in stage 1
 max_steps: 100000
 rays_per_batch: 1024
 lr: 1.0e-3

@@ -1,4 +1,5 @@
 # Quick CPU schedule: a short run that finishes on a laptop-class CPU.
+stage2_start: 800      # 40% of the run in stage 1
 max_steps: 2000
 rays_per_batch: 512
 lr: 1.0e-3

@@ -1,4 +1,5 @@
 # Smoke test: a minute on a CPU, to check that the whole pipeline runs.
+stage2_start: 100      # half the run in stage 1
 max_steps: 200
 rays_per_batch: 256
 lr: 2.0e-3

@@ -55,7 +55,7 @@ class NeuSSystem(L.LightningModule):
         max_nonfinite: int = 20,
     ) -> None:
         super().__init__()
-        self.save_hyperparameters(ignore=["geometry", "color", "variance"])
+        self.save_hyperparameters(ignore=["geometry", "color", "variance", "compensation"])
         self.geometry = geometry
         self.color = color
         self.variance = variance

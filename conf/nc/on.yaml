@@ -1,0 +1,17 @@
+# @package _global_
+# Normal compensation (paper 3.2): NCSDFSystem + the StageSwitch callback (two-stage training).
+system:
+  _target_: ncsdf.systems.ncsdf.NCSDFSystem
+  compensation:
+    _target_: ncsdf.models.compensation.NormalCompensation
+    feature_dim: ${geometry.feature_dim}
+    hidden_dim: 256
+    num_layers: 4          # paper 4.1: f_n is an MLP with 4 hidden layers
+    position_frequencies: 6
+    view_frequencies: 4
+    max_angle_deg: 45.0    # tanh-bounded angles; our choice
+  compensation_lr: ${schedule.lr}
+callbacks:
+  stage_switch:
+    _target_: ncsdf.callbacks.stage_switch.StageSwitch
+    stage2_start: ${stage2_start}

@@ -1,0 +1,81 @@
+"""NCSDFSystem: NeuSSystem plus view-dependent normal compensation and two-stage training (paper 3.2).
+
+Stage 1 is exactly NeuS training. In stage 2 (switched by the StageSwitch callback) f_n is trained
+jointly and the normal loss compares the rendered compensated normal N_comp with the prior.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from ncsdf.render.neus import composite
+from ncsdf.systems.losses import world_to_camera
+from ncsdf.systems.neus import NeuSSystem
+from ncsdf.utils.images import normal_to_rgb
+
+
+class NCSDFSystem(NeuSSystem):
+    """Adds f_n (own optimizer group, frozen in stage 1) and renders N_comp with the colour weights."""
+
+    def __init__(self, compensation: nn.Module, compensation_lr: float | None = None, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.compensation = compensation
+        self.compensation_lr = compensation_lr
+        self.register_buffer("stage", torch.tensor(1, dtype=torch.long))
+        self.compensation.requires_grad_(False)
+
+    # ---- stages ----------------------------------------------------------------------------
+    @property
+    def current_stage(self) -> int:
+        return int(self.stage.item())
+
+    def set_stage(self, stage: int) -> None:
+        """Stage 2 unfreezes f_n and supervises N_comp; the stage is a buffer, so it is checkpointed."""
+        self.stage.fill_(stage)
+        self.compensation.requires_grad_(stage >= 2)
+
+    def on_load_checkpoint(self, checkpoint: dict) -> None:
+        stage = checkpoint["state_dict"].get("stage")
+        if stage is not None:
+            self.compensation.requires_grad_(int(stage) >= 2)
+
+    # ---- rendering -------------------------------------------------------------------------
+    def compensated_normal(self, out: dict[str, torch.Tensor]) -> torch.Tensor:
+        """N_comp = sum_i w_i Rz Ry Rx n_i (paper eq. 7 and 9), world frame."""
+        n_comp = self.compensation(out["points"], out["dirs"], out["normals"], out["features"])
+        return composite(out["weights"], n_comp)
+
+    def supervised_normal(self, out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        if self.current_stage >= 2:
+            return self.compensated_normal(out)
+        return out["normal"]
+
+    def training_step(self, batch, batch_idx: int):
+        loss = super().training_step(batch, batch_idx)
+        self.log("train/stage", float(self.current_stage), batch_size=batch["rays_o"].shape[0])
+        return loss
+
+    def image_maps(self, out, batch):
+        maps = super().image_maps(out, batch)
+        with torch.no_grad():
+            comp = world_to_camera(self.compensated_normal(out), batch["rotation"])
+        maps["normal_comp"] = torch.nn.functional.normalize(comp, dim=-1)
+        return maps
+
+    def validation_pictures(self, maps, batch, h: int, w: int):
+        pictures = super().validation_pictures(maps, batch, h, w)
+        sdf_n = maps["normal_sdf"].reshape(h, w, 3)
+        comp_n = maps["normal_comp"].reshape(h, w, 3)
+        pictures["normal_comp"] = normal_to_rgb(comp_n)
+        # Normal bias map (paper eq. 11): sum over channels of |N_sdf - N_comp|, shown on [0, 0.5].
+        bias = (sdf_n - comp_n).abs().sum(-1)
+        pictures["normal_bias"] = (bias / 0.5).clamp(0, 1)[..., None].expand(h, w, 3)
+        return pictures
+
+    # ---- optimisation ----------------------------------------------------------------------
+    def parameter_groups(self) -> list[dict]:
+        groups = super().parameter_groups()
+        lr = self.compensation_lr or self.hparams.lr
+        groups.append({"params": list(self.compensation.parameters()), "lr": lr, "name": "compensation"})
+        return groups

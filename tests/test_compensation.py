@@ -1,0 +1,71 @@
+"""Normal compensation: rotation order, identity at zero, and learning a known view-dependent bias."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+from scipy.spatial.transform import Rotation
+
+from ncsdf.models.compensation import NormalCompensation, rotate_zyx, rotation_x, rotation_y, rotation_z
+
+
+def test_rotation_matches_an_independent_construction():
+    rng = np.random.default_rng(0)
+    angles = rng.uniform(-1.0, 1.0, size=(64, 3))
+    normals = rng.normal(size=(64, 3))
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    # Extrinsic x, then y, then z == Rz @ Ry @ Rx (scipy lower-case 'xyz' is extrinsic).
+    expected = Rotation.from_euler("xyz", angles).apply(normals)
+    got = rotate_zyx(torch.from_numpy(normals), torch.from_numpy(angles)).numpy()
+    assert np.allclose(got, expected, atol=1e-10)
+
+
+def test_single_axis_rotations_and_order():
+    a = torch.tensor(math.pi / 2, dtype=torch.float64)
+    x, y, z = torch.eye(3, dtype=torch.float64)
+    assert torch.allclose(rotation_x(a) @ y, z)
+    assert torch.allclose(rotation_y(a) @ z, x)
+    assert torch.allclose(rotation_z(a) @ x, y)
+    # x first then z: y -> z (about x) -> z (about z); the other order would give y -> -x -> -x.
+    out = rotate_zyx(y[None], torch.tensor([[math.pi / 2, 0.0, math.pi / 2]], dtype=torch.float64))
+    assert torch.allclose(out[0], z, atol=1e-12)
+
+
+def test_zero_angles_and_fresh_model_are_identity():
+    n = torch.nn.functional.normalize(torch.randn(32, 3), dim=-1)
+    assert torch.allclose(rotate_zyx(n, torch.zeros(32, 3)), n)
+    f_n = NormalCompensation(feature_dim=8, hidden_dim=32)
+    out = f_n(torch.rand(32, 3), torch.nn.functional.normalize(torch.randn(32, 3), dim=-1), n, torch.randn(32, 8))
+    assert torch.allclose(out, n, atol=1e-7)
+
+
+def test_training_f_n_alone_explains_a_view_dependent_prior_bias():
+    """Fixed geometry (a floor, normal +z), priors tilted toward the viewer by an angle growing with
+    grazing: f_n must learn the bias so that the compensated normal matches the prior."""
+    torch.manual_seed(0)
+    n = 4096
+    x = torch.rand(n, 3) * 2 - 1
+    x[:, 2] = -0.5
+    view = torch.nn.functional.normalize(torch.cat([torch.randn(n, 2), -torch.rand(n, 1) - 0.2], dim=1), dim=-1)
+    normal = torch.tensor([0.0, 0.0, 1.0]).expand(n, 3)
+    # bias: rotate the true normal toward -view (the camera) by 0.4 * sin(grazing angle)
+    toward = torch.nn.functional.normalize(-view - (-view * normal).sum(-1, keepdim=True) * normal, dim=-1)
+    cos_view = (-view * normal).sum(-1, keepdim=True)
+    tilt = 0.4 * (1 - cos_view**2).sqrt()
+    prior = torch.nn.functional.normalize(normal * torch.cos(tilt) + toward * torch.sin(tilt), dim=-1)
+    features = torch.zeros(n, 4)
+
+    f_n = NormalCompensation(feature_dim=4, hidden_dim=64, position_frequencies=0, view_frequencies=2)
+    angle = lambda a, b: torch.rad2deg(torch.acos((a * b).sum(-1).clamp(-1, 1))).mean().item()
+    before = angle(f_n(x, view, normal, features), prior)
+    opt = torch.optim.Adam(f_n.parameters(), lr=3e-3)
+    for _ in range(400):
+        opt.zero_grad()
+        loss = (1 - (f_n(x, view, normal, features) * prior).sum(-1)).mean()
+        loss.backward()
+        opt.step()
+    after = angle(f_n(x, view, normal, features), prior)
+    assert before > 10.0
+    assert after < 1.5, f"compensated-normal error {before:.1f} -> {after:.1f} deg"
