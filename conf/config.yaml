@@ -1,5 +1,6 @@
 # Top-level config. Every option of a group below is a working choice; see README "Config groups".
 defaults:
+  - _self_               # the values below are the base; the groups override them
   - eval: visibility     # a dataset config may override this (ScanNet selects monosdf)
   - dataset: analytic/tiny
   - geometry: mlp
@@ -7,7 +8,6 @@ defaults:
   - nc: "off"
   - schedule: quick
   - logger: csv
-  - _self_
 
 seed: 0
 stage2_start: ${schedule.stage2_start}   # nc=on: first step of stage 2 (normal compensation)
@@ -60,3 +60,6 @@ hydra:
     subdir: ${hydra.job.num}_${hydra.job.override_dirname}
   job:
     chdir: false
+  callbacks:
+    sweep_summary:
+      _target_: ncsdf.sweep.SweepSummary

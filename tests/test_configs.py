@@ -8,7 +8,7 @@ from omegaconf import OmegaConf
 
 from tests.conftest import CONF_DIR, compose_config
 
-GROUPS = sorted(p.name for p in CONF_DIR.iterdir() if p.is_dir() and p.name not in {"hydra", "experiment"})
+GROUPS = sorted(p.name for p in CONF_DIR.iterdir() if p.is_dir() and p.name not in {"hydra", "experiment", "row"})
 
 
 def group_options(group: str) -> list[str]:
@@ -43,3 +43,28 @@ def test_plain_neus_row_is_a_command_line_override():
     cfg = compose_config(["system.lambda_n=0"])
     system = instantiate(cfg.system)
     assert system.hparams.lambda_n == 0
+
+
+ROWS = {
+    "mlp_baseline": ("mlp", "RandomPixelSampler", "NeuSSystem"),
+    "grid_baseline": ("grid", "RandomPixelSampler", "NeuSSystem"),
+    "hybrid": ("hybrid", "RandomPixelSampler", "NeuSSystem"),
+    "mlp_ips": ("mlp", "InformativePixelSampler", "NeuSSystem"),
+    "hybrid_ips": ("hybrid", "InformativePixelSampler", "NeuSSystem"),
+    "ours": ("hybrid", "InformativePixelSampler", "NCSDFSystem"),
+}
+
+
+@pytest.mark.parametrize("row", sorted(ROWS))
+def test_each_ablation_row_selects_its_three_designs(row):
+    geometry, sampler, system = ROWS[row]
+    cfg = compose_config([f"+row={row}"])
+    assert cfg.geometry._target_.split(".")[-1].lower().startswith(geometry)
+    assert cfg.sampler._target_.endswith(sampler)
+    assert cfg.system._target_.endswith(system)
+    assert ("stage_switch" in cfg.callbacks) == (system == "NCSDFSystem")
+
+
+def test_ablation_experiment_sweeps_the_six_rows():
+    cfg = OmegaConf.load(CONF_DIR / "experiment" / "ablation.yaml")
+    assert set(cfg.hydra.sweeper.params["+row"].split(",")) == set(ROWS)

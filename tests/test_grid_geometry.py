@@ -53,7 +53,7 @@ def test_interpolation_gradcheck_first_and_second_order(log2_size):
 
 def test_geometric_init_is_the_inside_out_sphere():
     torch.manual_seed(0)
-    geo = GridGeometry(min_resolution=4, max_resolution=16, feature_dim=8, decoder_hidden_dim=128, radius=0.8)
+    geo = GridGeometry(min_resolution=4, max_resolution=16, feature_dim=8, hidden_dim=128, radius=0.8)
     with torch.no_grad():
         sdf = geo.sdf(torch.tensor([[0.0, 0.0, 0.0], [0.95, 0.95, 0.95]]))[:, 0]
         r = torch.linspace(0.0, 1.6, 9)
@@ -65,7 +65,7 @@ def test_geometric_init_is_the_inside_out_sphere():
 
 
 def test_shapes_and_trainable_eikonal_gradient():
-    geo = GridGeometry(min_resolution=4, max_resolution=16, feature_dim=8, decoder_hidden_dim=32)
+    geo = GridGeometry(min_resolution=4, max_resolution=16, feature_dim=8, hidden_dim=32)
     x = torch.rand(2, 5, 3) * 2 - 1
     sdf, feat, grad = geo.sdf_and_gradient(x, create_graph=True)
     assert sdf.shape == (2, 5, 1) and feat.shape == (2, 5, 8) and grad.shape == (2, 5, 3)
@@ -85,7 +85,7 @@ def test_shapes_and_trainable_eikonal_gradient():
 
 def test_finite_difference_gradient_matches_autograd_on_a_smooth_field():
     torch.manual_seed(0)
-    geo = GridGeometry(min_resolution=8, max_resolution=32, feature_dim=4, decoder_hidden_dim=16, gradient="numerical", fd_anneal_steps=100)
+    geo = GridGeometry(min_resolution=8, max_resolution=32, feature_dim=4, hidden_dim=16, gradient="numerical", fd_anneal_steps=100)
     with torch.no_grad():  # a smooth field, sampled on every level: sin of the corner positions
         grid = geo.encoding
         start = 0
@@ -108,7 +108,7 @@ def test_finite_difference_gradient_matches_autograd_on_a_smooth_field():
 
 
 def test_finite_difference_step_shrinks_coarse_to_fine_and_trains():
-    geo = GridGeometry(min_resolution=4, max_resolution=16, feature_dim=4, decoder_hidden_dim=16, gradient="numerical", fd_anneal_steps=10)
+    geo = GridGeometry(min_resolution=4, max_resolution=16, feature_dim=4, hidden_dim=16, gradient="numerical", fd_anneal_steps=10)
     cells = geo.encoding.cell_sizes()
     geo.update_step(0)
     assert geo.finite_difference.eps == pytest.approx(cells[0])

@@ -6,7 +6,7 @@ min_resolution: 16         # per scene (paper: "adjusted to the scene's complexi
 max_resolution: 256        # per scene, as above; our choice (1.6 cm cells for a 4 m room)
 log2_hashmap_size: 17      # our choice (measured): levels with more corners than 2^17 are hashed; ~2.9M grid params
 feature_dim: 64            # F_g width; our choice
-decoder_hidden_dim: 128    # our choice: narrower decoders give a visibly lumpy initial sphere
+hidden_dim: 128            # decoder width; our choice: narrower decoders give a visibly lumpy initial sphere
 decoder_layers: 2          # our choice; the paper's 4-hidden-layer decoder is the hybrid's fusion decoder
 radius: 0.8                # inside-out sphere init, as the MLP geometry
 inside_out: true

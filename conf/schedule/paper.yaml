@@ -1,15 +1,20 @@
+# @package _global_
 # Paper schedule (section 4.1): 1024 rays, lr 1e-3 with Adam; ~20k stage-1 + 60-80k stage-2 steps.
-stage2_start: 20000      # paper 4.1: ~20k steps in stage 1
-max_steps: 100000
-rays_per_batch: 1024
-lr: 1.0e-3
-warmup_steps: 500
-lr_final_ratio: 0.05
-cos_anneal_steps: 0
-n_samples: 64
-n_importance: 64
-up_sample_steps: 4
-val_every: 5000
-checkpoint_every: 5000
-val_chunk: 4096
-mesh_resolution: 512
+schedule:
+  stage2_start: 20000      # paper 4.1: ~20k steps in stage 1
+  max_steps: 100000
+  rays_per_batch: 1024
+  lr: 1.0e-3
+  warmup_steps: 500
+  lr_final_ratio: 0.05
+  cos_anneal_steps: 0
+  n_samples: 64
+  n_importance: 64
+  up_sample_steps: 4
+  val_every: 5000
+  checkpoint_every: 5000
+  val_chunk: 4096
+  mesh_resolution: 512
+system:
+  color:
+    hidden_dim: 256

@@ -1,15 +1,22 @@
+# @package _global_
 # Smoke test: a minute on a CPU, to check that the whole pipeline runs.
-stage2_start: 100      # half the run in stage 1
-max_steps: 200
-rays_per_batch: 256
-lr: 2.0e-3
-warmup_steps: 20
-lr_final_ratio: 0.1
-cos_anneal_steps: 0
-n_samples: 24
-n_importance: 16
-up_sample_steps: 2
-val_every: 100
-checkpoint_every: 100
-val_chunk: 8192
-mesh_resolution: 64
+schedule:
+  stage2_start: 100      # half the run in stage 1
+  max_steps: 200
+  rays_per_batch: 256
+  lr: 2.0e-3
+  warmup_steps: 20
+  lr_final_ratio: 0.1
+  cos_anneal_steps: 0
+  n_samples: 24
+  n_importance: 16
+  up_sample_steps: 2
+  val_every: 100
+  checkpoint_every: 100
+  val_chunk: 8192
+  mesh_resolution: 64
+geometry:
+  hidden_dim: 64
+system:
+  color:
+    hidden_dim: 32

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import logging
+import time
 from pathlib import Path
 
 import lightning as L
@@ -21,8 +23,21 @@ class MeshExport(L.Callback):
         self.chunk = chunk
         self.filename = filename
         self.last_path: Path | None = None
+        self._train_seconds = 0.0
+        self._tick = 0.0
+
+    def on_train_start(self, trainer, pl_module) -> None:
+        self._tick = time.perf_counter()
+
+    def _elapsed(self) -> float:
+        """Training wall time so far, not counting the exports themselves."""
+        now = time.perf_counter()
+        self._train_seconds += now - self._tick
+        self._tick = now
+        return self._train_seconds
 
     def export(self, trainer: L.Trainer, pl_module: L.LightningModule, path: Path) -> Path:
+        train_seconds = self._elapsed()
         scene = trainer.datamodule.scene
         was_training = pl_module.training
         pl_module.eval()
@@ -32,7 +47,10 @@ class MeshExport(L.Callback):
             pl_module.train(was_training)
         path.parent.mkdir(parents=True, exist_ok=True)
         to_world(mesh, scene.scale_mat).export(path)
+        info = {"step": trainer.global_step, "train_seconds": round(train_seconds, 2), "resolution": self.resolution}
+        path.with_suffix(".json").write_text(json.dumps(info))
         log.info("wrote %s (%d vertices, %d faces)", path, len(mesh.vertices), len(mesh.faces))
+        self._tick = time.perf_counter()
         return path
 
     def on_train_batch_end(self, trainer, pl_module, outputs, batch, batch_idx) -> None:

@@ -61,6 +61,11 @@ class SDFMLP(nn.Module):
         super().__init__()
         dims = [in_dim] + [hidden_dim] * num_layers + [out_dim]
         self.skip_layers = set(skip_layers)
+        if self.skip_layers and hidden_dim <= in_dim:
+            raise ValueError(
+                f"hidden_dim={hidden_dim} must exceed the encoded input width {in_dim} to use skip_layers="
+                f"{sorted(self.skip_layers)}; widen the MLP, use fewer frequencies, or set skip_layers=[]"
+            )
         self.layers = nn.ModuleList()
         for i in range(len(dims) - 1):
             out = dims[i + 1] - in_dim if (i + 1) in self.skip_layers else dims[i + 1]

@@ -52,7 +52,7 @@ class GridGeometry(Geometry):
         max_resolution: int = 128,
         log2_hashmap_size: int = 19,
         feature_dim: int = 64,
-        decoder_hidden_dim: int = 128,
+        hidden_dim: int = 128,
         decoder_layers: int = 2,
         radius: float = 0.8,
         inside_out: bool = True,
@@ -72,7 +72,7 @@ class GridGeometry(Geometry):
         self.decoder = SDFMLP(
             in_dim=3 + self.encoding.out_dim,
             out_dim=1 + feature_dim,
-            hidden_dim=decoder_hidden_dim,
+            hidden_dim=hidden_dim,
             num_layers=decoder_layers,
             skip_layers=(),
             num_identity_inputs=3,

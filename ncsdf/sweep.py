@@ -1,0 +1,63 @@
+"""Hydra callback that writes a summary table of a multirun: one row per job from its metrics.json."""
+
+from __future__ import annotations
+
+import csv
+import json
+import logging
+from pathlib import Path
+
+from hydra.experimental.callback import Callback
+from omegaconf import DictConfig, OmegaConf
+
+log = logging.getLogger(__name__)
+
+COLUMNS = ("acc", "comp", "prec", "recall", "fscore", "chamfer", "normal_consistency")
+
+
+def _overrides(job: Path) -> list[str]:
+    path = job / ".hydra" / "overrides.yaml"
+    return [str(o) for o in OmegaConf.load(path)] if path.is_file() else []
+
+
+def collect(sweep_dir: Path) -> list[dict]:
+    """One row per job directory of a sweep: the overrides that differ between jobs, and the job's
+    metrics (blank if it failed)."""
+    jobs = sorted((p for p in sweep_dir.iterdir() if p.is_dir() and (p / ".hydra").is_dir()), key=lambda p: p.name)
+    overrides = {job: _overrides(job) for job in jobs}
+    common = set.intersection(*(set(o) for o in overrides.values())) if overrides else set()
+    rows = []
+    for job in jobs:
+        row = {"job": job.name, "overrides": " ".join(o for o in overrides[job] if o not in common)}
+        metrics_file = job / "metrics.json"
+        metrics = json.loads(metrics_file.read_text()) if metrics_file.is_file() else {}
+        info_file = job / "mesh.json"
+        info = json.loads(info_file.read_text()) if info_file.is_file() else {}
+        row.update({k: metrics.get(k, "") for k in COLUMNS})
+        row["train_seconds"] = info.get("train_seconds", "")
+        rows.append(row)
+    return rows
+
+
+def write_summary(sweep_dir: Path) -> Path | None:
+    rows = collect(sweep_dir)
+    if not rows:
+        return None
+    with (sweep_dir / "summary.csv").open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    fmt = lambda v: f"{v:.3f}" if isinstance(v, float) else str(v)
+    header = "| job | overrides | " + " | ".join(COLUMNS) + " | train s |"
+    lines = [header, "|" + "---|" * (len(COLUMNS) + 3)]
+    lines += ["| " + " | ".join([r["job"], r["overrides"]] + [fmt(r[k]) for k in COLUMNS] + [fmt(r["train_seconds"])]) + " |" for r in rows]
+    (sweep_dir / "summary.md").write_text("\n".join(lines) + "\n")
+    log.info("sweep summary: %s", sweep_dir / "summary.md")
+    return sweep_dir / "summary.md"
+
+
+class SweepSummary(Callback):
+    """Writes `<sweep dir>/summary.csv` and `summary.md` when a multirun ends."""
+
+    def on_multirun_end(self, config: DictConfig, **kwargs) -> None:
+        write_summary(Path(config.hydra.sweep.dir))
