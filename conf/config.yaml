@@ -2,10 +2,10 @@
 defaults:
   - _self_               # the values below are the base; the groups override them
   - eval: visibility     # a dataset config may override this (ScanNet selects monosdf)
-  - dataset: analytic/tiny
-  - geometry: mlp
-  - sampler: random
-  - nc: "off"
+  - dataset: synthetic/room   # the bundled synthetic room; analytic/tiny for smoke tests
+  - geometry: hybrid          # the paper's full method by default: hybrid + ips + nc=on
+  - sampler: ips
+  - nc: "on"
   - schedule: quick
   - logger: csv
 
@@ -27,6 +27,8 @@ system:
     _target_: ncsdf.models.variance.Variance
     init_inv_s: 20.0       # NeuS init (exp(10 * 0.3))
     min_inv_s: 1.0
+    final_min_inv_s: ${schedule.final_min_inv_s}   # floor rises to this (null: learned tau only)
+    floor_steps: ${schedule.inv_s_floor_steps}
   n_samples: ${schedule.n_samples}
   n_importance: ${schedule.n_importance}
   up_sample_steps: ${schedule.up_sample_steps}

@@ -11,7 +11,10 @@ CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 
 # A small network and a short schedule, so a CPU fit takes well under a minute.
 TINY_OVERRIDES = [
+    "dataset=analytic/tiny",
     "geometry=mlp",
+    "sampler=random",
+    "nc=off",
     "geometry.num_layers=3",
     "geometry.hidden_dim=64",
     "geometry.feature_dim=32",

@@ -56,3 +56,16 @@ def test_color_net_and_variance():
     with torch.no_grad():
         var.log_s.fill_(-10.0)
     assert var().item() == 5.0
+
+
+def test_variance_floor_rises_on_schedule_and_keeps_learned_values_above_it():
+    var = Variance(init_inv_s=20.0, min_inv_s=10.0, final_min_inv_s=110.0, floor_steps=100)
+    var.update_step(0)
+    assert abs(var().item() - 20.0) < 1e-3  # learned value above the floor
+    var.update_step(50)
+    assert abs(var().item() - 60.0) < 1e-4  # floor (10 -> 110) halfway
+    var.update_step(500)
+    assert abs(var().item() - 110.0) < 1e-4
+    with torch.no_grad():
+        var.log_s.fill_(0.6)  # exp(6) ~ 403 > floor
+    assert abs(var().item() - float(torch.exp(torch.tensor(6.0)))) < 1e-2

@@ -3,7 +3,7 @@ _target_: ncsdf.models.grid.GridGeometry
 num_levels: 8              # paper 4.1: 8-layer voxel grids
 features_per_level: 4      # paper 4.1: 4 channels per layer
 min_resolution: 16         # per scene (paper: "adjusted to the scene's complexity"); our choice for a room
-max_resolution: 256        # per scene, as above; our choice (1.6 cm cells for a 4 m room)
+max_resolution: 128        # per scene; our choice for a room (3.9 cm cells in a 5 m room); raise for detail
 log2_hashmap_size: 17      # our choice (measured): levels with more corners than 2^17 are hashed; ~2.9M grid params
 feature_dim: 64            # F_g width; our choice
 hidden_dim: 128            # decoder width; our choice: narrower decoders give a visibly lumpy initial sphere

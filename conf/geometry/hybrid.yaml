@@ -11,7 +11,7 @@ softplus_beta: 100.0
 num_levels: 8              # paper 4.1
 features_per_level: 4      # paper 4.1
 min_resolution: 16         # per scene; our choice for a room
-max_resolution: 256        # per scene; our choice
+max_resolution: 128        # per scene; our choice for a room (3.9 cm cells in a 5 m room); raise for detail
 log2_hashmap_size: 17      # our choice (measured), see conf/geometry/grid.yaml
 decoder_hidden_dim: 64     # our choice
 decoder_layers: 4          # paper 4.1: the geometry decoder has 4 hidden layers

@@ -5,7 +5,7 @@ system:
   compensation:
     _target_: ncsdf.models.compensation.NormalCompensation
     feature_dim: ${geometry.feature_dim}
-    hidden_dim: 256
+    hidden_dim: ${oc.select:schedule.compensation_hidden_dim,256}   # width: our choice (CPU schedules narrow it)
     num_layers: 4          # paper 4.1: f_n is an MLP with 4 hidden layers
     position_frequencies: 6
     view_frequencies: 4

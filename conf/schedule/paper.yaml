@@ -14,6 +14,8 @@ schedule:
   val_every: 5000
   checkpoint_every: 5000
   val_chunk: 4096
+  final_min_inv_s: null   # rising floor of the NeuS sharpness tau (null: off)
+  inv_s_floor_steps: 0
   mesh_resolution: 512
 system:
   color:

@@ -1,20 +1,23 @@
 # @package _global_
-# Quick CPU schedule: a short run that finishes on a laptop-class CPU.
+# Quick CPU schedule: `python launch.py` on the synthetic room in about 12 minutes on 2 CPU cores.
 schedule:
-  stage2_start: 800      # 40% of the run in stage 1
-  max_steps: 2000
+  stage2_start: 500      # ~40% of the run in stage 1
+  max_steps: 1200
   rays_per_batch: 512
   lr: 1.0e-3
   warmup_steps: 100
   lr_final_ratio: 0.05
   cos_anneal_steps: 0
-  n_samples: 32
-  n_importance: 32
-  up_sample_steps: 4
-  val_every: 500
-  checkpoint_every: 500
+  n_samples: 16
+  n_importance: 16
+  up_sample_steps: 2
+  val_every: 400
+  checkpoint_every: 400
   val_chunk: 8192
-  mesh_resolution: 192
+  final_min_inv_s: 200.0   # rising floor of the NeuS sharpness tau (null: off)
+  inv_s_floor_steps: ${schedule.max_steps}
+  mesh_resolution: 160
+  compensation_hidden_dim: 64   # f_n width on CPU (nc=on)
 # CPU-sized networks (widths are our choice; the paper gives only layer counts).
 geometry:
   hidden_dim: 128

@@ -14,6 +14,9 @@ schedule:
   val_every: 100
   checkpoint_every: 100
   val_chunk: 8192
+  final_min_inv_s: null   # rising floor of the NeuS sharpness tau (null: off)
+  inv_s_floor_steps: 0
+  compensation_hidden_dim: 32
   mesh_resolution: 64
 geometry:
   hidden_dim: 64

@@ -98,6 +98,7 @@ class MultiResGrid(nn.Module):
         wa = torch.stack([1.0 - frac, frac], dim=-1)  # (N, L, 3, 2) per-axis linear weights
         w = (wa[..., 0, :, None, None] * wa[..., 1, None, :, None] * wa[..., 2, None, None, :]).reshape(*frac.shape[:-1], 8)
         rows = self.corner_index(base.long())
-        values = self.table[rows].reshape(-1, 8, self.features_per_level)  # (N * L, 8, C)
+        # index_select: measured 2x faster than advanced indexing (forward + double backward) on CPU
+        values = self.table.index_select(0, rows.reshape(-1)).reshape(-1, 8, self.features_per_level)  # (N * L, 8, C)
         feat = torch.bmm(w.reshape(-1, 1, 8), values)  # weighted corner sum; bmm beats mul+sum on CPU
         return feat.reshape(*shape, self.out_dim)

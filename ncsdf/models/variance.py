@@ -9,13 +9,34 @@ from torch import nn
 
 
 class Variance(nn.Module):
-    """inv_s = exp(10 * log_s), clamped from below so a falling tau cannot blur the surface away."""
+    """inv_s = exp(10 * log_s), clamped from below so a falling tau cannot blur the surface away.
 
-    def __init__(self, init_inv_s: float = 20.0, min_inv_s: float = 1.0, max_inv_s: float = 1e4) -> None:
+    The floor can rise linearly from `min_inv_s` to `final_min_inv_s` over `floor_steps` (coarse to
+    fine): on short schedules the learned tau rises too slowly and leaves the surface blurred.
+    """
+
+    def __init__(
+        self,
+        init_inv_s: float = 20.0,
+        min_inv_s: float = 1.0,
+        max_inv_s: float = 1e4,
+        final_min_inv_s: float | None = None,
+        floor_steps: int = 0,
+    ) -> None:
         super().__init__()
         self.log_s = nn.Parameter(torch.tensor(math.log(init_inv_s) / 10.0))
         self.min_inv_s = min_inv_s
         self.max_inv_s = max_inv_s
+        self.final_min_inv_s = final_min_inv_s
+        self.floor_steps = floor_steps
+        self.floor = min_inv_s
+
+    def update_step(self, step: int) -> None:
+        """Move the floor along its schedule (called every training step)."""
+        if self.final_min_inv_s is None or self.floor_steps <= 0:
+            return
+        t = min(max(step, 0) / self.floor_steps, 1.0)
+        self.floor = self.min_inv_s + t * (self.final_min_inv_s - self.min_inv_s)
 
     def forward(self) -> torch.Tensor:
-        return torch.exp(self.log_s * 10.0).clamp(self.min_inv_s, self.max_inv_s)
+        return torch.exp(self.log_s * 10.0).clamp(self.floor, self.max_inv_s)

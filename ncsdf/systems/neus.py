@@ -89,8 +89,9 @@ class NeuSSystem(L.LightningModule):
 
     # ---- training --------------------------------------------------------------------------
     def on_train_batch_start(self, batch, batch_idx: int) -> None:
-        if hasattr(self.geometry, "update_step"):
-            self.geometry.update_step(self.global_step)
+        for module in (self.geometry, self.variance):
+            if hasattr(module, "update_step"):
+                module.update_step(self.global_step)
 
     def compute_losses(self, out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         losses = {"color": color_loss(out["rgb"], batch["rgb"]), "eikonal": eikonal_loss(out["gradients"])}
