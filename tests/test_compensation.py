@@ -69,3 +69,30 @@ def test_training_f_n_alone_explains_a_view_dependent_prior_bias():
     after = angle(f_n(x, view, normal, features), prior)
     assert before > 10.0
     assert after < 1.5, f"compensated-normal error {before:.1f} -> {after:.1f} deg"
+
+
+def test_compensated_normal_skipping_negligible_weights_matches_the_full_sum():
+    from ncsdf.render.neus import composite
+    from ncsdf.systems.ncsdf import NCSDFSystem
+
+    torch.manual_seed(0)
+    f_n = NormalCompensation(feature_dim=4, hidden_dim=16)
+    torch.nn.init.normal_(f_n.mlp[-1].weight, std=0.5)  # non-trivial rotations
+    rays, samples = 64, 24
+    weights = torch.softmax(torch.randn(rays, samples) * 4, dim=-1) * 0.9
+    out = {
+        "weights": weights,
+        "points": torch.rand(rays, samples, 3),
+        "dirs": torch.nn.functional.normalize(torch.randn(rays, samples, 3), dim=-1),
+        "normals": torch.nn.functional.normalize(torch.randn(rays, samples, 3), dim=-1),
+        "features": torch.randn(rays, samples, 4),
+    }
+    full = composite(weights, f_n(out["points"], out["dirs"], out["normals"], out["features"]))
+    system = NCSDFSystem.__new__(NCSDFSystem)
+    torch.nn.Module.__init__(system)
+    system.compensation, system.compensation_min_weight = f_n, 1e-3
+    fast = system.compensated_normal(out)
+    assert (weights <= 1e-3).float().mean() > 0.3  # the test really skips samples
+    assert torch.allclose(fast, full, atol=1e-3 * samples)
+    system.compensation_min_weight = 0.0
+    assert torch.allclose(system.compensated_normal(out), full, atol=1e-6)

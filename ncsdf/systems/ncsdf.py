@@ -9,7 +9,6 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from ncsdf.render.neus import composite
 from ncsdf.systems.losses import world_to_camera
 from ncsdf.systems.neus import NeuSSystem
 from ncsdf.utils.images import normal_to_rgb
@@ -18,10 +17,17 @@ from ncsdf.utils.images import normal_to_rgb
 class NCSDFSystem(NeuSSystem):
     """Adds f_n (own optimizer group, frozen in stage 1) and renders N_comp with the colour weights."""
 
-    def __init__(self, compensation: nn.Module, compensation_lr: float | None = None, **kwargs) -> None:
+    def __init__(
+        self,
+        compensation: nn.Module,
+        compensation_lr: float | None = None,
+        compensation_min_weight: float = 1e-4,
+        **kwargs,
+    ) -> None:
         super().__init__(**kwargs)
         self.compensation = compensation
         self.compensation_lr = compensation_lr
+        self.compensation_min_weight = compensation_min_weight
         self.register_buffer("stage", torch.tensor(1, dtype=torch.long))
         self.compensation.requires_grad_(False)
 
@@ -42,9 +48,19 @@ class NCSDFSystem(NeuSSystem):
 
     # ---- rendering -------------------------------------------------------------------------
     def compensated_normal(self, out: dict[str, torch.Tensor]) -> torch.Tensor:
-        """N_comp = sum_i w_i Rz Ry Rx n_i (paper eq. 7 and 9), world frame."""
-        n_comp = self.compensation(out["points"], out["dirs"], out["normals"], out["features"])
-        return composite(out["weights"], n_comp)
+        """N_comp = sum_i w_i Rz Ry Rx n_i (paper eq. 7 and 9), world frame.
+
+        f_n runs only on samples whose weight exceeds `compensation_min_weight`: the others add at
+        most that weight each to N_comp, and skipping them makes stage 2 nearly as cheap as stage 1.
+        """
+        weights = out["weights"]
+        keep = (weights > self.compensation_min_weight).reshape(-1).nonzero()[:, 0]
+        flat = lambda key: out[key].reshape(-1, out[key].shape[-1]).index_select(0, keep)
+        rotated = self.compensation(flat("points"), flat("dirs"), flat("normals"), flat("features"))
+        kept_weights = weights.reshape(-1).index_select(0, keep)[:, None]
+        ray = torch.div(keep, weights.shape[-1], rounding_mode="floor")
+        n_comp = torch.zeros(weights.shape[0], 3, dtype=rotated.dtype, device=rotated.device)
+        return n_comp.index_add(0, ray, kept_weights * rotated)
 
     def supervised_normal(self, out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor]) -> torch.Tensor:
         if self.current_stage >= 2:
