@@ -58,3 +58,13 @@ def wandb_logger(
         config=config,
         settings=wandb.Settings(init_timeout=60, silent=True),
     )
+
+
+def finish_wandb_runs() -> None:
+    """Close the process's active wandb run, if any: a Hydra multirun runs its jobs in one process,
+    and a WandbLogger would otherwise silently log the next job into the previous job's run."""
+    import sys
+
+    wandb = sys.modules.get("wandb")
+    if wandb is not None and getattr(wandb, "run", None) is not None:
+        wandb.finish()

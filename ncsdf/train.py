@@ -13,6 +13,7 @@ from lightning.pytorch.callbacks import LearningRateMonitor, ModelCheckpoint
 from omegaconf import DictConfig, OmegaConf
 
 from ncsdf.data.scene import SceneError
+from ncsdf.loggers import finish_wandb_runs
 from ncsdf.systems.neus import NonFiniteLossError
 
 log = logging.getLogger(__name__)
@@ -95,12 +96,15 @@ def run(cfg: DictConfig) -> float | None:
         run_dir.mkdir(parents=True, exist_ok=True)
         (run_dir / "config_resolved.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
         L.seed_everything(cfg.seed, workers=True)
+        finish_wandb_runs()  # never log into a run left open by an earlier job of this process
         trainer, system, datamodule = build(cfg, run_dir)
         trainer.fit(system, datamodule=datamodule, ckpt_path=cfg.ckpt_path)
     except (SceneError, NonFiniteLossError) as exc:
         log.error("%s", exc)
         print(f"error: {exc}", file=sys.stderr)
         raise SystemExit(1) from None
+    finally:
+        finish_wandb_runs()
     metrics = run_dir / "metrics.json"
     if metrics.is_file():
         return float(json.loads(metrics.read_text()).get("fscore", float("nan")))
