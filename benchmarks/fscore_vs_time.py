@@ -46,6 +46,8 @@ def score_run(run_dir: Path, threshold: float) -> list[dict]:
         if not ply.is_file() or not info_path.is_file():
             continue
         info = json.loads(info_path.read_text())
+        if any(r["step"] == info["step"] for r in rows):
+            continue  # mesh.ply of a run that also exported its last step under meshes/
         m = evaluate_meshes(load_mesh(ply), gt, "visibility", cameras, threshold=threshold).metrics
         rows.append({"run": run_dir.name, "step": info["step"], "train_seconds": info["train_seconds"],
                      **{k: round(float(m[k]), 4) for k in ("acc", "comp", "prec", "recall", "fscore")}})
