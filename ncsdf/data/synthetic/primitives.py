@@ -8,6 +8,7 @@ vectors; returned ray parameters are then distances in metres (np.inf where the 
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -33,7 +34,7 @@ def frame_from_axis(axis: np.ndarray) -> np.ndarray:
 
 
 @dataclass
-class Primitive:
+class Primitive(ABC):
     """Common placement and material data: local coords q = R^T (p - center)."""
 
     center: np.ndarray
@@ -57,20 +58,25 @@ class Primitive:
         return n_local @ self.rotation.T
 
     # Interface implemented by subclasses.
-    def sdf(self, p: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
-        raise NotImplementedError
+    @abstractmethod
+    def sdf(self, p: np.ndarray) -> np.ndarray:
+        """Exact signed distance (positive outside the solid)."""
 
-    def intersect(self, o: np.ndarray, d: np.ndarray) -> np.ndarray:  # pragma: no cover
-        raise NotImplementedError
+    @abstractmethod
+    def intersect(self, o: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """Ray distance to the first hit (inf for a miss)."""
 
-    def normal_at(self, p: np.ndarray) -> np.ndarray:  # pragma: no cover
-        raise NotImplementedError
+    @abstractmethod
+    def normal_at(self, p: np.ndarray) -> np.ndarray:
+        """Outward unit normal at surface points."""
 
-    def aabb(self) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
-        raise NotImplementedError
+    @abstractmethod
+    def aabb(self) -> tuple[np.ndarray, np.ndarray]:
+        """World-space bounding box (min, max)."""
 
-    def mesh(self) -> trimesh.Trimesh:  # pragma: no cover
-        raise NotImplementedError
+    @abstractmethod
+    def mesh(self) -> trimesh.Trimesh:
+        """Exact triangle mesh in world coordinates."""
 
 
 def max3(a: np.ndarray) -> np.ndarray:
