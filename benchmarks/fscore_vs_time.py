@@ -15,13 +15,13 @@ import csv
 import json
 from pathlib import Path
 
-import cv2
 import numpy as np
 from omegaconf import OmegaConf
 
 from ncsdf.eval.cameras import load_monosdf_cameras
 from ncsdf.eval.io import load_mesh
 from ncsdf.eval.protocols import evaluate_meshes
+from ncsdf.eval.visualize import line_plot
 
 COLORS = [(200, 80, 0), (0, 140, 0), (0, 0, 220), (160, 0, 160), (0, 150, 150), (90, 90, 90)]
 
@@ -55,32 +55,16 @@ def score_run(run_dir: Path, threshold: float) -> list[dict]:
     return rows
 
 
-def plot(series: dict[str, list[dict]], path: Path, size=(720, 480)) -> None:
-    """F-score (y) against training minutes (x), one line per run, drawn with OpenCV."""
-    w, h = size
-    left, right, top, bottom = 70, 20, 40, 60
-    img = np.full((h, w, 3), 255, np.uint8)
-    tmax = max(max(r["train_seconds"] for r in rows) for rows in series.values()) / 60.0
-    tmax = max(tmax, 1e-3)
-    xy = lambda t, v: (int(left + t / tmax * (w - left - right)), int(top + (1 - v) * (h - top - bottom)))
-    font = cv2.FONT_HERSHEY_SIMPLEX
-    for k in range(6):
-        _, y = xy(0, k / 5)
-        cv2.line(img, (left, y), (w - right, y), (225, 225, 225), 1)
-        cv2.putText(img, f"{k / 5:.1f}", (left - 40, y + 5), font, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
-        x, _ = xy(tmax * k / 5, 0)
-        cv2.putText(img, f"{tmax * k / 5:.1f}", (x - 12, h - bottom + 20), font, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
-    cv2.rectangle(img, (left, top), (w - right, h - bottom), (0, 0, 0), 1)
-    cv2.putText(img, "training time (min)", (w // 2 - 70, h - 15), font, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
-    cv2.putText(img, "F-score @ 5 cm vs training time", (left, 25), font, 0.55, (0, 0, 0), 1, cv2.LINE_AA)
+def plot(series: dict[str, list[dict]], path: Path) -> None:
+    """F-score (y) against training minutes (x), one line per run."""
+    lines = []
     for i, (name, rows) in enumerate(series.items()):
-        color = COLORS[i % len(COLORS)]
-        pts = np.array([xy(r["train_seconds"] / 60.0, r["fscore"]) for r in sorted(rows, key=lambda r: r["step"])], np.int32)
-        cv2.polylines(img, [pts.reshape(-1, 1, 2)], False, color, 2, cv2.LINE_AA)
-        for p in pts:
-            cv2.circle(img, tuple(int(c) for c in p), 3, color, -1, cv2.LINE_AA)
-        cv2.putText(img, name, (left + 10, top + 20 + 20 * i), font, 0.5, color, 1, cv2.LINE_AA)
-    cv2.imwrite(str(path), img)
+        rows = sorted(rows, key=lambda r: r["step"])
+        lines.append((name, np.array([r["train_seconds"] / 60.0 for r in rows]), np.array([r["fscore"] for r in rows]),
+                      COLORS[i % len(COLORS)]))
+    x_max = max(float(xs.max()) for _, xs, _, _ in lines)
+    line_plot(lines, x_max, "training time (min)", "F-score @ 5 cm vs training time", path,
+              x_tick_format="{:.1f}", markers=True, legend="top-left")
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -30,43 +30,58 @@ def colored_mesh(mesh: trimesh.Trimesh, dist: np.ndarray, vmax: float, keep: np.
     return trimesh.Trimesh(mesh.vertices, mesh.faces, vertex_colors=rgba, process=False)
 
 
-def plot_pr_curve(curve: dict, threshold: float, path: Path, size: tuple[int, int] = (720, 480)) -> Path:
-    """Draw precision, recall and F-score against threshold with OpenCV (no matplotlib needed)."""
+def line_plot(series: list[tuple[str, np.ndarray, np.ndarray, tuple[int, int, int]]], x_max: float, x_label: str,
+              title: str, path: Path, x_tick_scale: float = 1.0, x_tick_format: str = "{:.0f}", markers: bool = False,
+              vline: float | None = None, legend: str = "bottom-right", size: tuple[int, int] = (720, 480)) -> Path:
+    """Lines of (x, y in [0, 1]) on a white grid with OpenCV (no matplotlib needed); writes a PNG."""
     w, h = size
     left, right, top, bottom = 70, 20, 40, 60
     img = np.full((h, w, 3), 255, np.uint8)
-    ts = curve["threshold"]
-    tmax = float(ts[-1])
+    x_max = max(float(x_max), 1e-9)
 
-    def xy(t, val):
-        return np.stack([left + (t / tmax) * (w - left - right), top + (1 - val) * (h - top - bottom)], -1)
+    def xy(x, y):
+        return np.stack([left + (np.asarray(x) / x_max) * (w - left - right), top + (1 - np.asarray(y)) * (h - top - bottom)], -1)
 
     font = cv2.FONT_HERSHEY_SIMPLEX
     for k in range(6):  # grid and tick labels
-        val = k / 5
-        y = int(round(xy(0, val)[1]))
+        y = int(round(float(xy(0, k / 5)[1])))
         cv2.line(img, (left, y), (w - right, y), (225, 225, 225), 1)
-        cv2.putText(img, f"{val:.1f}", (left - 40, y + 5), font, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
-        t = tmax * k / 5
-        x = int(round(xy(t, 0)[0]))
+        cv2.putText(img, f"{k / 5:.1f}", (left - 40, y + 5), font, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
+        x = int(round(float(xy(x_max * k / 5, 0)[0])))
         cv2.line(img, (x, top), (x, h - bottom), (225, 225, 225), 1)
-        cv2.putText(img, f"{t * 100:.0f}", (x - 10, h - bottom + 20), font, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
+        label = x_tick_format.format(x_max * k / 5 * x_tick_scale)
+        cv2.putText(img, label, (x - 10, h - bottom + 20), font, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
     cv2.rectangle(img, (left, top), (w - right, h - bottom), (0, 0, 0), 1)
-    x = int(round(xy(threshold, 0)[0]))
-    cv2.line(img, (x, top), (x, h - bottom), (150, 150, 150), 1, cv2.LINE_AA)
-    cv2.putText(img, "threshold (cm)", (w // 2 - 60, h - 15), font, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
-    series = (("prec", "precision", (200, 80, 0)), ("recall", "recall", (0, 140, 0)), ("fscore", "F-score", (0, 0, 220)))
-    for i, (key, label, color) in enumerate(series):
-        pts = np.round(xy(ts, curve[key])).astype(np.int32)
+    if vline is not None:
+        x = int(round(float(xy(vline, 0)[0])))
+        cv2.line(img, (x, top), (x, h - bottom), (150, 150, 150), 1, cv2.LINE_AA)
+    cv2.putText(img, x_label, (w // 2 - 60, h - 15), font, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
+    for i, (label, xs, ys, color) in enumerate(series):
+        pts = np.round(xy(xs, ys)).astype(np.int32)
         cv2.polylines(img, [pts.reshape(-1, 1, 2)], False, color, 2, cv2.LINE_AA)
-        lx, ly = w - right - 150, h - bottom - 20 - 22 * (2 - i)
+        if markers:
+            for p in pts:
+                cv2.circle(img, (int(p[0]), int(p[1])), 3, color, -1, cv2.LINE_AA)
+        if legend == "bottom-right":
+            lx, ly = w - right - 150, h - bottom - 20 - 22 * (len(series) - 1 - i)
+        else:
+            lx, ly = left + 10, top + 20 + 22 * i
         cv2.line(img, (lx, ly - 4), (lx + 25, ly - 4), color, 2, cv2.LINE_AA)
         cv2.putText(img, label, (lx + 32, ly), font, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
-    cv2.putText(img, "precision / recall / F-score vs threshold", (left, 25), font, 0.55, (0, 0, 0), 1, cv2.LINE_AA)
+    cv2.putText(img, title, (left, 25), font, 0.55, (0, 0, 0), 1, cv2.LINE_AA)
     path = Path(path)
     if not cv2.imwrite(str(path), img):
         raise OSError(f"{path}: could not write the plot")
     return path
+
+
+def plot_pr_curve(curve: dict, threshold: float, path: Path, size: tuple[int, int] = (720, 480)) -> Path:
+    """Precision, recall and F-score against threshold (x axis in cm)."""
+    ts = curve["threshold"]
+    series = [("precision", ts, curve["prec"], (200, 80, 0)), ("recall", ts, curve["recall"], (0, 140, 0)),
+              ("F-score", ts, curve["fscore"], (0, 0, 220))]
+    return line_plot(series, float(ts[-1]), "threshold (cm)", "precision / recall / F-score vs threshold", path,
+                     x_tick_scale=100.0, vline=threshold, size=size)
 
 
 def write_pictures(result: EvalResult, out_dir: str | Path, prefix: str = "eval") -> dict[str, str]:
