@@ -4,7 +4,9 @@
 
 Loads each run's `config_resolved.yaml` and `checkpoints/last.ckpt`, renders the SDF normal of every
 `--every`-th training view, and compares it with the generator's exact normals (`gt/*_normal.npy`)
-and with the priors the run was trained on. Prints one JSON line per run.
+and with the priors the run was trained on; for a normal-compensation run also the rendered
+compensated normal N_comp against the priors (how much view-dependent bias f_n absorbed). Prints
+one JSON line per run.
 """
 
 from __future__ import annotations
@@ -35,18 +37,22 @@ def evaluate_run(run_dir: Path, every: int) -> dict:
     datamodule = instantiate(cfg.dataset, sampler=lambda scene: None)
     scene = datamodule.load_scene()
     bank = PixelBank(scene)
-    errors_gt, errors_prior = [], []
+    errors: dict[str, list[torch.Tensor]] = {}
+    pixels = scene.height * scene.width
     for i in range(0, scene.num_images, every):
         gt = torch.from_numpy(load_monosdf_normal(scene.root / "gt" / f"{i:06d}_normal.npy", scene.height, scene.width)).reshape(-1, 3)
-        maps = system.render_image(bank.image_rays(i))
-        errors_gt.append(angle_deg(maps["normal_sdf"], gt))
-        errors_prior.append(angle_deg(maps["normal_sdf"], bank.normal[i * scene.height * scene.width:(i + 1) * scene.height * scene.width]))
-    return {
-        "run": str(run_dir),
-        "views": len(errors_gt),
-        "sdf_normal_vs_gt_deg": round(float(torch.cat(errors_gt).mean()), 2),
-        "sdf_normal_vs_prior_deg": round(float(torch.cat(errors_prior).mean()), 2),
-    }
+        prior = bank.normal[i * pixels:(i + 1) * pixels]
+        with torch.no_grad():
+            maps = system.render_image(bank.image_rays(i))
+        pairs = {"sdf_normal_vs_gt_deg": (maps["normal_sdf"], gt), "sdf_normal_vs_prior_deg": (maps["normal_sdf"], prior),
+                 "prior_vs_gt_deg": (prior, gt)}
+        if "normal_comp" in maps and getattr(system, "current_stage", 1) >= 2:
+            pairs["comp_normal_vs_prior_deg"] = (maps["normal_comp"], prior)
+        for key, (a, b) in pairs.items():
+            errors.setdefault(key, []).append(angle_deg(a, b))
+    result: dict = {"run": str(run_dir), "views": len(errors["prior_vs_gt_deg"])}
+    result.update({key: round(float(torch.cat(v).mean()), 2) for key, v in errors.items()})
+    return result
 
 
 def main(argv: list[str] | None = None) -> None:

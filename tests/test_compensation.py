@@ -96,3 +96,10 @@ def test_compensated_normal_skipping_negligible_weights_matches_the_full_sum():
     assert torch.allclose(fast, full, atol=1e-3 * samples)
     system.compensation_min_weight = 0.0
     assert torch.allclose(system.compensated_normal(out), full, atol=1e-6)
+
+
+def test_elementwise_rotation_equals_the_matrix_product():
+    angles = torch.rand(16, 3, dtype=torch.float64) * 2 - 1
+    normals = torch.nn.functional.normalize(torch.randn(16, 3, dtype=torch.float64), dim=-1)
+    R = rotation_z(angles[:, 2]) @ rotation_y(angles[:, 1]) @ rotation_x(angles[:, 0])
+    assert torch.allclose(rotate_zyx(normals, angles), (R @ normals[..., None])[..., 0], atol=1e-12)

@@ -1,7 +1,7 @@
 # @package _global_
 # Quick CPU schedule: `python launch.py` on the synthetic room in about 12 minutes on 2 CPU cores.
 schedule:
-  stage2_start: 500      # ~40% of the run in stage 1
+  stage2_start: 300      # 25% of the run in stage 1 (paper: ~20k of 80k-100k steps)
   max_steps: 1200
   rays_per_batch: 512
   lr: 1.0e-3
@@ -11,8 +11,8 @@ schedule:
   n_samples: 16
   n_importance: 16
   up_sample_steps: 2
-  val_every: 400
-  checkpoint_every: 400
+  val_every: 600
+  checkpoint_every: 600
   val_chunk: 8192
   final_min_inv_s: 200.0   # rising floor of the NeuS sharpness tau (null: off)
   inv_s_floor_steps: ${schedule.max_steps}

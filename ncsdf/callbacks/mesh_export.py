@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import logging
+import shutil
 import time
 from pathlib import Path
 
@@ -23,6 +24,7 @@ class MeshExport(L.Callback):
         self.chunk = chunk
         self.filename = filename
         self.last_path: Path | None = None
+        self._last_periodic: tuple[int, Path] | None = None  # (step, path) of the latest step_*.ply
         self._train_seconds = 0.0
         self._tick = 0.0
 
@@ -56,8 +58,19 @@ class MeshExport(L.Callback):
     def on_train_batch_end(self, trainer, pl_module, outputs, batch, batch_idx) -> None:
         step = trainer.global_step
         if self.every_n_steps > 0 and step > 0 and step % self.every_n_steps == 0 and trainer.is_global_zero:
-            self.export(trainer, pl_module, Path(trainer.default_root_dir) / "meshes" / f"step_{step:06d}.ply")
+            path = self.export(trainer, pl_module, Path(trainer.default_root_dir) / "meshes" / f"step_{step:06d}.ply")
+            self._last_periodic = (step, path)
 
     def on_fit_end(self, trainer, pl_module) -> None:
-        if trainer.is_global_zero:
-            self.last_path = self.export(trainer, pl_module, Path(trainer.default_root_dir) / self.filename)
+        if not trainer.is_global_zero:
+            return
+        final = Path(trainer.default_root_dir) / self.filename
+        if self._last_periodic is not None and self._last_periodic[0] == trainer.global_step:
+            # The weights have not changed since the periodic export of this step: copy, don't re-extract.
+            step_path = self._last_periodic[1]
+            shutil.copyfile(step_path, final)
+            shutil.copyfile(step_path.with_suffix(".json"), final.with_suffix(".json"))
+            log.info("wrote %s (copy of %s)", final, step_path.name)
+            self.last_path = final
+            return
+        self.last_path = self.export(trainer, pl_module, final)

@@ -25,9 +25,17 @@ def rotation_z(a: torch.Tensor) -> torch.Tensor:
 
 
 def rotate_zyx(normals: torch.Tensor, angles: torch.Tensor) -> torch.Tensor:
-    """n_comp = Rz(theta) Ry(beta) Rx(gamma) n (paper eq. 9); angles (..., 3) = (gamma, beta, theta)."""
-    R = rotation_z(angles[..., 2]) @ rotation_y(angles[..., 1]) @ rotation_x(angles[..., 0])
-    return (R @ normals[..., None])[..., 0]
+    """n_comp = Rz(theta) Ry(beta) Rx(gamma) n (paper eq. 9); angles (..., 3) = (gamma, beta, theta).
+
+    Applied as three elementwise plane rotations (x first) rather than batched 3x3 matrix products:
+    the same result, several times faster on the CPU for many small matrices.
+    """
+    cos, sin = torch.cos(angles), torch.sin(angles)
+    x, y, z = normals.unbind(-1)
+    y, z = cos[..., 0] * y - sin[..., 0] * z, sin[..., 0] * y + cos[..., 0] * z  # Rx(gamma)
+    x, z = cos[..., 1] * x + sin[..., 1] * z, -sin[..., 1] * x + cos[..., 1] * z  # Ry(beta)
+    x, y = cos[..., 2] * x - sin[..., 2] * y, sin[..., 2] * x + cos[..., 2] * y  # Rz(theta)
+    return torch.stack([x, y, z], dim=-1)
 
 
 class NormalCompensation(nn.Module):
