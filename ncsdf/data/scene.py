@@ -78,15 +78,19 @@ class Scene:
             raise SceneError(f"{where}: depths must have shape {(n, h, w)}, got {self.depths.shape}")
         if self.masks is not None and self.masks.shape != (n, h, w):
             raise SceneError(f"{where}: masks must have shape {(n, h, w)}, got {self.masks.shape}")
-        if not np.all(np.isfinite(self.images)) or self.images.min() < 0 or self.images.max() > 1:
-            raise SceneError(f"{where}: images must be finite and in [0, 1]")
-        if not np.all(np.isfinite(self.normals)):
-            raise SceneError(f"{where}: normal priors contain non-finite values")
-        norms = np.linalg.norm(self.normals, axis=-1)
-        if np.abs(norms - 1.0).max() > 1e-2:
+        # One image at a time: whole-array temporaries would double the peak memory of a large scene.
+        norm_lo, norm_hi = np.inf, -np.inf
+        for image, normals in zip(self.images, self.normals):
+            if not np.all(np.isfinite(image)) or image.min() < 0 or image.max() > 1:
+                raise SceneError(f"{where}: images must be finite and in [0, 1]")
+            if not np.all(np.isfinite(normals)):
+                raise SceneError(f"{where}: normal priors contain non-finite values")
+            norms = np.sqrt(np.einsum("hwc,hwc->hw", normals, normals))
+            norm_lo, norm_hi = min(norm_lo, float(norms.min())), max(norm_hi, float(norms.max()))
+        if max(abs(norm_lo - 1.0), abs(norm_hi - 1.0)) > 1e-2:
             raise SceneError(
                 f"{where}: normal priors must be unit vectors in [-1, 1] (norm range "
-                f"{norms.min():.3f}..{norms.max():.3f}); MonoSDF files store (3,H,W) in [0,1]"
+                f"{norm_lo:.3f}..{norm_hi:.3f}); MonoSDF files store (3,H,W) in [0,1]"
             )
 
     def camera_centers_world(self) -> np.ndarray:
