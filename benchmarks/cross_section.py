@@ -1,6 +1,6 @@
 """Horizontal cross-sections of reconstructed meshes against the synthetic room's GT mesh.
 
-    python benchmarks/cross_section.py RUN_DIR [RUN_DIR ...] --z 0.3 1.2 --out docs/cross_section.png
+    python benchmarks/cross_section.py RUN_DIR [RUN_DIR ...] --z 0.6 1.2 --out docs/cross_section.png
 
 One panel per height z (metres above the floor): the GT section in black, each run's `mesh.ply` in
 its own colour, 1 px = 1 cm, with a 1 m scale bar. Shows where walls bend or bulge and which thin
@@ -25,13 +25,12 @@ PX_PER_M = 100
 
 
 def draw_section(img: np.ndarray, mesh: trimesh.Trimesh, z: float, origin: np.ndarray, color, thickness: int) -> None:
-    section = mesh.section(plane_origin=[0.0, 0.0, z], plane_normal=[0.0, 0.0, 1.0])
-    if section is None:
+    segments = trimesh.intersections.mesh_plane(mesh, plane_normal=[0.0, 0.0, 1.0], plane_origin=[0.0, 0.0, z])
+    if len(segments) == 0:
         return
-    for segment in section.discrete:
-        px = np.round((segment[:, :2] - origin) * PX_PER_M).astype(np.int32)
-        px[:, 1] = img.shape[0] - 1 - px[:, 1]  # y up
-        cv2.polylines(img, [px], False, color, thickness, cv2.LINE_AA)
+    px = np.round((segments[:, :, :2] - origin) * PX_PER_M).astype(np.int32)  # (S, 2, 2)
+    px[..., 1] = img.shape[0] - 1 - px[..., 1]  # y up
+    cv2.polylines(img, list(px), False, color, thickness, cv2.LINE_AA)
 
 
 def panel(gt: trimesh.Trimesh, preds: list[trimesh.Trimesh], names: list[str], z: float) -> np.ndarray:
@@ -54,7 +53,7 @@ def panel(gt: trimesh.Trimesh, preds: list[trimesh.Trimesh], names: list[str], z
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("runs", nargs="+", type=Path)
-    parser.add_argument("--z", nargs="+", type=float, default=[0.3, 1.2], help="section heights in metres")
+    parser.add_argument("--z", nargs="+", type=float, default=[0.6, 1.2], help="section heights in metres")
     parser.add_argument("--names", nargs="*", help="legend names (default: run folder names)")
     parser.add_argument("--out", type=Path, default=Path("cross_section.png"))
     args = parser.parse_args(argv)
