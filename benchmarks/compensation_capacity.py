@@ -1,0 +1,92 @@
+"""How much of the synthetic priors' error can f_n explain, given the true normals? (capacity check)
+
+    python benchmarks/compensation_capacity.py [--bias-mode view] [--steps 1500] [--hidden 64]
+
+Fits a fresh `NormalCompensation` alone, with the GT normal in place of the SDF normal (and zero
+geometry features), to map (x, v, n_gt) onto the prior normals of every pixel of the synthetic room,
+with the paper's normal loss. If the compensated GT normal gets much closer to the priors than the
+GT normal itself, the priors' bias is a function f_n can learn; the step count says how fast. Runs
+with and without the position input. Prints JSON lines.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ncsdf.data.readers.monosdf import load_monosdf_normal, read_monosdf
+from ncsdf.data.synthetic.generate import ensure_scene
+from ncsdf.data.synthetic.params import SyntheticParams
+from ncsdf.models.compensation import NormalCompensation
+from ncsdf.systems.losses import normal_loss
+
+
+def pixel_samples(root: Path) -> tuple[torch.Tensor, ...]:
+    """World-frame surface points, view directions, GT and prior normals of every pixel (normalised frame)."""
+    scene = read_monosdf(root, name=root.name)
+    h, w = scene.height, scene.width
+    v, u = np.meshgrid(np.arange(h), np.arange(w), indexing="ij")
+    scale = float(scene.scale_mat[0, 0])
+    xs, ds, gts, priors = [], [], [], []
+    for i in range(scene.num_images):
+        K, c2w = scene.K[i], scene.c2w[i]
+        R = c2w[:3, :3]
+        z = np.load(root / "gt" / f"{i:06d}_depth.npy") / scale  # GT z-depth, metres -> normalised
+        d_cam = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones((h, w))], -1).reshape(-1, 3)
+        xs.append((d_cam * z.reshape(-1, 1)) @ R.T + c2w[:3, 3])
+        d = d_cam @ R.T
+        ds.append(d / np.linalg.norm(d, axis=-1, keepdims=True))
+        gts.append(load_monosdf_normal(root / "gt" / f"{i:06d}_normal.npy", h, w).reshape(-1, 3) @ R.T)
+        priors.append(scene.normals[i].reshape(-1, 3) @ R.T)
+    x, d, gt, prior = (torch.tensor(np.concatenate(a), dtype=torch.float32) for a in (xs, ds, gts, priors))
+    keep = torch.isfinite(x).all(-1) & (gt.norm(dim=-1) > 0.5)
+    unit = torch.nn.functional.normalize
+    return x[keep], d[keep], unit(gt[keep], dim=-1), unit(prior[keep], dim=-1)
+
+
+def mean_angle(a: torch.Tensor, b: torch.Tensor) -> float:
+    return float(torch.rad2deg(torch.acos((a * b).sum(-1).clamp(-1, 1))).mean())
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--bias-mode", default="view", choices=["view", "none"])
+    parser.add_argument("--steps", type=int, default=1500)
+    parser.add_argument("--hidden", type=int, default=64, help="f_n width (quick schedule: 64)")
+    parser.add_argument("--lr", type=float, default=1e-3)
+    parser.add_argument("--batch", type=int, default=8192)
+    parser.add_argument("--cache", type=Path, default=Path("~/.cache/ncsdf/synthetic"))
+    args = parser.parse_args(argv)
+    torch.manual_seed(0)
+    root = ensure_scene(SyntheticParams().with_updates(bias_mode=args.bias_mode), args.cache.expanduser(), progress=False)
+    x, d, gt, prior = pixel_samples(root)
+    probe = torch.arange(0, len(x), 7)
+    print(json.dumps({"scene": root.name, "pixels": len(x), "prior_vs_gt_deg": round(mean_angle(prior, gt), 2)}), flush=True)
+    for use_position in (True, False):
+        f_n = NormalCompensation(feature_dim=0, hidden_dim=args.hidden)
+        opt = torch.optim.Adam(f_n.parameters(), lr=args.lr)
+        start = time.perf_counter()
+        for step in range(1, args.steps + 1):
+            idx = torch.randint(0, len(x), (args.batch,))
+            pos = x[idx] if use_position else torch.zeros_like(x[idx])
+            loss = normal_loss(f_n(pos, d[idx], gt[idx], torch.zeros(len(idx), 0)), prior[idx])
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            if step in (100, 300, args.steps):
+                with torch.no_grad():
+                    pos = x[probe] if use_position else torch.zeros_like(x[probe])
+                    comp = f_n(pos, d[probe], gt[probe], torch.zeros(len(probe), 0))
+                print(json.dumps({"position_input": use_position, "step": step,
+                                  "compensated_gt_vs_prior_deg": round(mean_angle(comp, prior[probe]), 2),
+                                  "gt_vs_prior_deg": round(mean_angle(gt[probe], prior[probe]), 2),
+                                  "seconds": round(time.perf_counter() - start, 1)}), flush=True)
+
+
+if __name__ == "__main__":
+    main()

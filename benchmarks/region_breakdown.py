@@ -1,0 +1,76 @@
+"""Recall and precision per region of the synthetic room (floor, ceiling, walls, objects).
+
+    python benchmarks/region_breakdown.py RUN_DIR [RUN_DIR ...] [--threshold 0.05]
+
+Scores each run's `mesh.ply` with the visibility protocol (as the run's own evaluation), then splits
+the visible GT points by region (floor z = 0, ceiling, the four walls, everything else = objects);
+predicted points are assigned the region of their nearest GT point. Prints one JSON line per run:
+which parts of the room the F-score is lost on.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from fscore_vs_time import scene_dir  # noqa: E402  (same folder: the run's synthetic scene)
+
+from ncsdf.eval.cameras import load_monosdf_cameras  # noqa: E402
+from ncsdf.eval.io import load_mesh  # noqa: E402
+from ncsdf.eval.protocols import evaluate_meshes  # noqa: E402
+
+REGIONS = ("floor", "ceiling", "wall", "object")
+
+
+def regions(points: np.ndarray, lo: np.ndarray, hi: np.ndarray, tol: float = 0.01) -> np.ndarray:
+    """Region label of each point of the room shell (axis-aligned box lo..hi), else 'object'."""
+    label = np.full(len(points), "object", dtype=object)
+    on_wall = np.zeros(len(points), bool)
+    for axis in (0, 1):
+        on_wall |= (np.abs(points[:, axis] - lo[axis]) < tol) | (np.abs(points[:, axis] - hi[axis]) < tol)
+    label[on_wall] = "wall"
+    label[points[:, 2] < lo[2] + tol] = "floor"
+    label[points[:, 2] > hi[2] - tol] = "ceiling"
+    return label
+
+
+def breakdown(run_dir: Path, threshold: float) -> dict:
+    root = scene_dir(run_dir)
+    gt = load_mesh(root / "gt_mesh.ply")
+    result = evaluate_meshes(load_mesh(run_dir / "mesh.ply"), gt, "visibility", load_monosdf_cameras(root),
+                             threshold=threshold)
+    lo, hi = gt.bounds
+    gt_pts, pred_pts = result.gt_points.points, result.pred_points.points
+    gt_region = regions(gt_pts, lo, hi)
+    pred_region = gt_region[cKDTree(gt_pts).query(pred_pts)[1]]
+    out = {"run": str(run_dir), "fscore": round(float(result.metrics["fscore"]), 4)}
+    for name in REGIONS:
+        g, p = gt_region == name, pred_region == name
+        out[name] = {
+            "gt_share": round(float(g.mean()), 3),
+            "recall": round(float(np.mean(result.d_gt[g] < threshold)), 3) if g.any() else None,
+            "pred_share": round(float(p.mean()), 3),
+            "precision": round(float(np.mean(result.d_pred[p] < threshold)), 3) if p.any() else None,
+        }
+    return out
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("runs", nargs="+", type=Path)
+    parser.add_argument("--threshold", type=float, default=0.05)
+    args = parser.parse_args(argv)
+    for run in args.runs:
+        if not (run / "mesh.ply").is_file():
+            parser.error(f"{run}: no mesh.ply")
+        print(json.dumps(breakdown(run, args.threshold)), flush=True)
+
+
+if __name__ == "__main__":
+    main()
