@@ -27,8 +27,8 @@ def rotation_z(a: torch.Tensor) -> torch.Tensor:
 def rotate_zyx(normals: torch.Tensor, angles: torch.Tensor) -> torch.Tensor:
     """n_comp = Rz(theta) Ry(beta) Rx(gamma) n (paper eq. 9); angles (..., 3) = (gamma, beta, theta).
 
-    Applied as three elementwise plane rotations (x first) rather than batched 3x3 matrix products:
-    the same result, several times faster on the CPU for many small matrices.
+    Applied as three elementwise plane rotations (x first) rather than batched 3x3 matrix products,
+    which showed up in the stage-2 CPU profile; the result is the same (tested against both).
     """
     cos, sin = torch.cos(angles), torch.sin(angles)
     x, y, z = normals.unbind(-1)
