@@ -13,44 +13,47 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from ncsdf.data.readers.monosdf import load_monosdf_normal, read_monosdf
-from ncsdf.data.synthetic.generate import ensure_scene
-from ncsdf.data.synthetic.params import SyntheticParams
-from ncsdf.models.compensation import NormalCompensation
-from ncsdf.systems.losses import normal_loss
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from normal_error import angle_deg  # noqa: E402  (same folder)
+
+from ncsdf.data.datamodule import PixelBank  # noqa: E402
+from ncsdf.data.readers.monosdf import load_monosdf_normal, read_monosdf  # noqa: E402
+from ncsdf.data.synthetic.generate import ensure_scene  # noqa: E402
+from ncsdf.data.synthetic.params import SyntheticParams  # noqa: E402
+from ncsdf.models.compensation import NormalCompensation  # noqa: E402
+from ncsdf.systems.losses import normal_loss, world_to_camera  # noqa: E402
 
 
 def pixel_samples(root: Path) -> tuple[torch.Tensor, ...]:
-    """World-frame surface points, view directions, GT and prior normals of every pixel (normalised frame)."""
+    """Surface points, view directions, GT and prior normals of every pixel (world, normalised frame)."""
     scene = read_monosdf(root, name=root.name)
-    h, w = scene.height, scene.width
-    v, u = np.meshgrid(np.arange(h), np.arange(w), indexing="ij")
+    bank = PixelBank(scene)
     scale = float(scene.scale_mat[0, 0])
-    xs, ds, gts, priors = [], [], [], []
+    xs, ds, gts = [], [], []
     for i in range(scene.num_images):
-        K, c2w = scene.K[i], scene.c2w[i]
-        R = c2w[:3, :3]
-        z = np.load(root / "gt" / f"{i:06d}_depth.npy") / scale  # GT z-depth, metres -> normalised
-        d_cam = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones((h, w))], -1).reshape(-1, 3)
-        xs.append((d_cam * z.reshape(-1, 1)) @ R.T + c2w[:3, 3])
-        d = d_cam @ R.T
-        ds.append(d / np.linalg.norm(d, axis=-1, keepdims=True))
-        gts.append(load_monosdf_normal(root / "gt" / f"{i:06d}_normal.npy", h, w).reshape(-1, 3) @ R.T)
-        priors.append(scene.normals[i].reshape(-1, 3) @ R.T)
-    x, d, gt, prior = (torch.tensor(np.concatenate(a), dtype=torch.float32) for a in (xs, ds, gts, priors))
+        rays = bank.image_rays(i)
+        z = torch.from_numpy(np.load(root / "gt" / f"{i:06d}_depth.npy")).float().reshape(-1) / scale  # GT z-depth
+        along_axis = world_to_camera(rays["rays_d"], rays["rotation"])[:, 2]  # z-depth = t * cos(angle to the axis)
+        xs.append(rays["rays_o"] + rays["rays_d"] * (z / along_axis)[:, None])
+        ds.append(rays["rays_d"])
+        gt_cam = torch.from_numpy(load_monosdf_normal(root / "gt" / f"{i:06d}_normal.npy", scene.height, scene.width))
+        gts.append((rays["rotation"] @ gt_cam.reshape(-1, 3, 1).float())[..., 0])
+    x, d, gt = torch.cat(xs), torch.cat(ds), torch.cat(gts)
+    prior = (bank.c2w[:, None, :3, :3] @ bank.normal.reshape(scene.num_images, -1, 3, 1)).reshape(-1, 3)
     keep = torch.isfinite(x).all(-1) & (gt.norm(dim=-1) > 0.5)
     unit = torch.nn.functional.normalize
     return x[keep], d[keep], unit(gt[keep], dim=-1), unit(prior[keep], dim=-1)
 
 
 def mean_angle(a: torch.Tensor, b: torch.Tensor) -> float:
-    return float(torch.rad2deg(torch.acos((a * b).sum(-1).clamp(-1, 1))).mean())
+    return float(angle_deg(a, b).mean())
 
 
 def main(argv: list[str] | None = None) -> None:
