@@ -103,3 +103,56 @@ def test_elementwise_rotation_equals_the_matrix_product():
     normals = torch.nn.functional.normalize(torch.randn(16, 3, dtype=torch.float64), dim=-1)
     R = rotation_z(angles[:, 2]) @ rotation_y(angles[:, 1]) @ rotation_x(angles[:, 0])
     assert torch.allclose(rotate_zyx(normals, angles), (R @ normals[..., None])[..., 0], atol=1e-12)
+
+
+def _nontrivial_f_n(detach_inputs: bool) -> NormalCompensation:
+    torch.manual_seed(0)
+    f_n = NormalCompensation(feature_dim=4, hidden_dim=16, detach_inputs=detach_inputs)
+    torch.nn.init.normal_(f_n.mlp[-1].weight, std=0.5)
+    return f_n
+
+
+def test_detached_inputs_reach_the_geometry_only_through_the_rotation():
+    """With detach_inputs, d n_comp / d n_sdf is the rotation itself and F_g, x get no gradient."""
+    x = torch.rand(8, 3, dtype=torch.float64, requires_grad=True)
+    view = torch.nn.functional.normalize(torch.randn(8, 3, dtype=torch.float64), dim=-1)
+    n = torch.nn.functional.normalize(torch.randn(8, 3, dtype=torch.float64), dim=-1).requires_grad_(True)
+    feat = torch.randn(8, 4, dtype=torch.float64, requires_grad=True)
+    f_n = _nontrivial_f_n(detach_inputs=True).double()
+    g = torch.randn(8, 3, dtype=torch.float64)
+    (f_n(x, view, n, feat) * g).sum().backward()
+    angles = f_n.angles(x, view, n, feat).detach()
+    R = rotation_z(angles[:, 2]) @ rotation_y(angles[:, 1]) @ rotation_x(angles[:, 0])
+    assert torch.allclose(n.grad, (R.transpose(-1, -2) @ g[..., None])[..., 0], atol=1e-12)
+    assert x.grad is None and feat.grad is None
+    assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in f_n.mlp[-1].parameters())
+
+
+def test_attached_inputs_pass_gradients_into_the_features():
+    feat = torch.randn(8, 4, requires_grad=True)
+    f_n = _nontrivial_f_n(detach_inputs=False)
+    n = torch.nn.functional.normalize(torch.randn(8, 3), dim=-1)
+    f_n(torch.rand(8, 3), n, n, feat).sum().backward()
+    assert feat.grad is not None and feat.grad.abs().sum() > 0
+
+
+def test_inputs_select_what_f_n_reads():
+    torch.manual_seed(0)
+    f_n = NormalCompensation(feature_dim=4, hidden_dim=16, inputs=["view", "normal"])
+    torch.nn.init.normal_(f_n.mlp[-1].weight, std=0.5)
+    view = torch.nn.functional.normalize(torch.randn(8, 3), dim=-1)
+    n = torch.nn.functional.normalize(torch.randn(8, 3), dim=-1)
+    a = f_n(torch.rand(8, 3), view, n, torch.randn(8, 4))
+    b = f_n(torch.rand(8, 3) + 5.0, view, n, torch.randn(8, 4))
+    assert torch.equal(a, b)  # position and features are not read
+    assert not torch.allclose(a, n, atol=1e-3)  # but the normals are rotated
+    assert not torch.allclose(f_n(torch.rand(8, 3), -view, n, torch.randn(8, 4)), a, atol=1e-3)
+
+
+def test_unknown_or_empty_inputs_are_rejected():
+    import pytest
+
+    with pytest.raises(ValueError, match="subset"):
+        NormalCompensation(feature_dim=4, inputs=["position", "colour"])
+    with pytest.raises(ValueError, match="subset"):
+        NormalCompensation(feature_dim=4, inputs=[])

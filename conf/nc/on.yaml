@@ -10,6 +10,8 @@ system:
     position_frequencies: 6
     view_frequencies: 4
     max_angle_deg: 45.0    # tanh-bounded angles; our choice
+    inputs: [position, view, normal, feature]   # paper eq. 5: f_n(x, v, n_sdf, F_g)
+    detach_inputs: true    # f_n's gradients do not reach the geometry except through the rotated normal; our choice
   compensation_lr: ${schedule.lr}
 callbacks:
   stage_switch:

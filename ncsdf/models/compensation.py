@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import torch
 from torch import nn
 
@@ -41,9 +43,16 @@ def rotate_zyx(normals: torch.Tensor, angles: torch.Tensor) -> torch.Tensor:
 class NormalCompensation(nn.Module):
     """MLP (4 hidden layers) on [enc(x), enc(v), n_sdf, F_g] -> three angles, bounded by max_angle.
 
+    `inputs` selects which of the four the MLP reads (the paper: all four).
+
     The output layer starts at zero, so the compensated normal equals the SDF normal at the stage
-    switch and training is not jolted.
+    switch and training is not jolted. With `detach_inputs` (the default; our choice, the paper is
+    silent) f_n reads its inputs without passing gradients back into the geometry: the SDF then
+    learns from the prior only through the rotated normal, and f_n cannot reshape the geometry's
+    features or normals to make the priors easier to explain.
     """
+
+    INPUTS = ("position", "view", "normal", "feature")
 
     def __init__(
         self,
@@ -53,20 +62,36 @@ class NormalCompensation(nn.Module):
         position_frequencies: int = 6,
         view_frequencies: int = 4,
         max_angle_deg: float = 45.0,
+        detach_inputs: bool = True,
+        inputs: Sequence[str] = INPUTS,
     ) -> None:
         super().__init__()
+        unknown = set(inputs) - set(self.INPUTS)
+        if unknown or not inputs:
+            raise ValueError(f"NormalCompensation inputs must be a non-empty subset of {self.INPUTS}, got {list(inputs)}")
+        self.inputs = tuple(name for name in self.INPUTS if name in inputs)
         self.position_encoding = FrequencyEncoding(3, position_frequencies)
         self.view_encoding = FrequencyEncoding(3, view_frequencies)
-        in_dim = self.position_encoding.out_dim + self.view_encoding.out_dim + 3 + feature_dim
-        self.mlp = make_mlp(in_dim, hidden_dim, num_layers, 3)
+        widths = {"position": self.position_encoding.out_dim, "view": self.view_encoding.out_dim, "normal": 3, "feature": feature_dim}
+        self.mlp = make_mlp(sum(widths[name] for name in self.inputs), hidden_dim, num_layers, 3)
         nn.init.zeros_(self.mlp[-1].weight)
         nn.init.zeros_(self.mlp[-1].bias)
         self.max_angle = float(torch.deg2rad(torch.tensor(max_angle_deg)))
+        self.detach_inputs = detach_inputs
 
     def angles(self, x: torch.Tensor, view_dirs: torch.Tensor, normals: torch.Tensor, features: torch.Tensor) -> torch.Tensor:
-        h = torch.cat([self.position_encoding(x), self.view_encoding(view_dirs), normals, features], dim=-1)
+        encoders = {
+            "position": lambda: self.position_encoding(x),
+            "view": lambda: self.view_encoding(view_dirs),
+            "normal": lambda: normals,
+            "feature": lambda: features,
+        }
+        h = torch.cat([encoders[name]() for name in self.inputs], dim=-1)
         return self.max_angle * torch.tanh(self.mlp(h))
 
     def forward(self, x: torch.Tensor, view_dirs: torch.Tensor, normals: torch.Tensor, features: torch.Tensor) -> torch.Tensor:
         """Compensated unit normals, same shape as `normals`."""
-        return rotate_zyx(normals, self.angles(x, view_dirs, normals, features))
+        inputs = (x, view_dirs, normals, features)
+        if self.detach_inputs:
+            inputs = tuple(t.detach() for t in inputs)
+        return rotate_zyx(normals, self.angles(*inputs))
