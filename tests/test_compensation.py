@@ -156,3 +156,51 @@ def test_unknown_or_empty_inputs_are_rejected():
         NormalCompensation(feature_dim=4, inputs=["position", "colour"])
     with pytest.raises(ValueError, match="subset"):
         NormalCompensation(feature_dim=4, inputs=[])
+
+
+def _stage2_system(texture_gate):
+    from ncsdf.systems.ncsdf import NCSDFSystem
+
+    system = NCSDFSystem.__new__(NCSDFSystem)
+    torch.nn.Module.__init__(system)
+    system.compensation = _nontrivial_f_n(detach_inputs=True)
+    system.compensation_min_weight, system.texture_gate = 0.0, texture_gate
+    system.register_buffer("stage", torch.tensor(2))
+    return system
+
+
+def _rays(n=16, samples=8):
+    torch.manual_seed(1)
+    weights = torch.softmax(torch.randn(n, samples), dim=-1)
+    normals = torch.nn.functional.normalize(torch.randn(n, samples, 3), dim=-1)
+    out = {
+        "weights": weights, "normals": normals, "points": torch.rand(n, samples, 3), "features": torch.randn(n, samples, 4),
+        "dirs": torch.nn.functional.normalize(torch.randn(n, samples, 3), dim=-1),
+    }
+    out["normal"] = (weights[..., None] * normals).sum(1)
+    batch = {"rotation": torch.eye(3).expand(n, 3, 3), "normal": torch.nn.functional.normalize(torch.randn(n, 3), dim=-1)}
+    return out, batch
+
+
+def test_texture_gate_compensates_only_textured_rays():
+    from ncsdf.systems.losses import normal_loss
+
+    out, batch = _rays()
+    system = _stage2_system(texture_gate=0.2)
+    on_sdf = normal_loss(out["normal"], batch["normal"])
+    on_comp = normal_loss(system.compensated_normal(out), batch["normal"])
+    assert not torch.allclose(on_sdf, on_comp)
+    assert torch.allclose(system.normal_term(out, {**batch, "texture": torch.zeros(16)}), on_sdf)
+    assert torch.allclose(system.normal_term(out, {**batch, "texture": torch.full((16,), 0.5)}), on_comp)
+    half = system.normal_term(out, {**batch, "texture": torch.full((16,), 0.1)})
+    assert torch.allclose(half, 0.5 * (on_sdf + on_comp))
+    system.texture_gate = None  # the paper's stage 2: N_comp everywhere, no texture needed
+    assert torch.allclose(system.normal_term(out, batch), on_comp)
+
+
+def test_texture_gate_without_texture_maps_is_one_clear_error():
+    import pytest
+
+    out, batch = _rays()
+    with pytest.raises(ValueError, match="sampler=ips"):
+        _stage2_system(texture_gate=0.2).normal_term(out, batch)

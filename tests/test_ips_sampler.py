@@ -113,3 +113,13 @@ def test_preview_image_and_png(tmp_path):
 def test_empty_informative_set_falls_back_to_uniform():
     s = make(half_textured_scene(), threshold=[2.0, 2.0, 2.0])
     assert s.sample(100, 90).shape == (100,)
+
+
+def test_texture_at_reads_the_texture_map_of_flat_pixel_indices():
+    scene = half_textured_scene()
+    sampler = make(scene)
+    index = sampler.sample(200, step=10**6)
+    image, pixel = index // (scene.height * scene.width), index % (scene.height * scene.width)
+    expected = sampler.texture[image.numpy(), (pixel // scene.width).numpy(), (pixel % scene.width).numpy()]
+    assert np.allclose(sampler.texture_at(index).numpy(), expected)
+    assert sampler.texture_at(index).max() > 0.5  # the textured half is drawn

@@ -141,6 +141,8 @@ class SceneDataModule(L.LightningDataModule):
             self.sampler.to(batch.device)
             index = self.sampler.sample(self.rays_per_batch, step)
             out = self.bank.rays(index)
+            if hasattr(self.sampler, "texture_at"):
+                out["texture"] = self.sampler.texture_at(index)
             out["step"] = batch
             return out
         return batch

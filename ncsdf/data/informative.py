@@ -109,9 +109,15 @@ class InformativePixelSampler(PixelSampler):
         self._ranked = torch.from_numpy(candidates[order].astype(np.int64))
         self._ranked_values = flat[candidates[order]]
         self._warned_empty = False
+        self._flat_texture = torch.from_numpy(np.ascontiguousarray(flat))
 
     def _move_tables(self, device: torch.device) -> None:
         self._ranked = self._ranked.to(device)
+        self._flat_texture = self._flat_texture.to(device)
+
+    def texture_at(self, index: torch.Tensor) -> torch.Tensor:
+        """Texture intensity in [0, 1] of flat pixel indices (for texture-gated normal compensation)."""
+        return self._flat_texture[index]
 
     def ratio(self, step: int) -> float:
         return min(max(self.ratio_schedule(step), 0.0), 1.0)

@@ -11,13 +11,16 @@ def color_loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     return (pred - target).abs().mean()
 
 
-def normal_loss(pred: torch.Tensor, prior: torch.Tensor) -> torch.Tensor:
-    """L_n: L1(N, N_prior) + (1 - N . N_prior), with N normalised; both in the camera frame."""
+def normal_loss_per_ray(pred: torch.Tensor, prior: torch.Tensor) -> torch.Tensor:
+    """L1(N, N_prior) + (1 - N . N_prior) of each ray (R,), with N normalised; camera frame."""
     pred = F.normalize(pred, dim=-1)
     prior = F.normalize(prior, dim=-1)
-    l1 = (pred - prior).abs().sum(-1).mean()
-    cos = (1.0 - (pred * prior).sum(-1)).mean()
-    return l1 + cos
+    return (pred - prior).abs().sum(-1) + (1.0 - (pred * prior).sum(-1))
+
+
+def normal_loss(pred: torch.Tensor, prior: torch.Tensor) -> torch.Tensor:
+    """L_n: the mean over rays of `normal_loss_per_ray`."""
+    return normal_loss_per_ray(pred, prior).mean()
 
 
 def eikonal_loss(gradients: torch.Tensor) -> torch.Tensor:

@@ -9,7 +9,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from ncsdf.systems.losses import world_to_camera
+from ncsdf.systems.losses import normal_loss_per_ray, world_to_camera
 from ncsdf.systems.neus import NeuSSystem
 from ncsdf.utils.images import normal_to_rgb
 
@@ -22,10 +22,14 @@ class NCSDFSystem(NeuSSystem):
         compensation: nn.Module,
         compensation_lr: float | None = None,
         compensation_min_weight: float = 1e-4,
+        texture_gate: float | None = None,
         **kwargs,
     ) -> None:
         super().__init__(**kwargs)
+        if texture_gate is not None and texture_gate <= 0:
+            raise ValueError(f"texture_gate must be positive or null, got {texture_gate}")
         self.compensation = compensation
+        self.texture_gate = texture_gate
         self.compensation_lr = compensation_lr
         self.compensation_min_weight = compensation_min_weight
         self.register_buffer("stage", torch.tensor(1, dtype=torch.long))
@@ -67,6 +71,24 @@ class NCSDFSystem(NeuSSystem):
             return self.compensated_normal(out)
         return out["normal"]
 
+    def normal_term(self, out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        """Stage 2: L_n on N_comp (paper eq. 14). With `texture_gate` t (our addition), each ray mixes
+        g * L_n(N_comp) + (1 - g) * L_n(N_sdf), g = min(texture / t, 1): compensation only where the
+        image has texture, because on texture-less walls colour cannot tell a prior bias from a bent
+        surface, and measured runs bent exactly those walls."""
+        if self.current_stage < 2 or self.texture_gate is None:
+            return super().normal_term(out, batch)
+        if "texture" not in batch:
+            raise ValueError(
+                "system.texture_gate needs per-pixel texture maps in the batch, which only sampler=ips "
+                "provides; use sampler=ips or set system.texture_gate=null"
+            )
+        rotation, prior = batch["rotation"], batch["normal"]
+        comp = normal_loss_per_ray(world_to_camera(self.compensated_normal(out), rotation), prior)
+        sdf = normal_loss_per_ray(world_to_camera(out["normal"], rotation), prior)
+        gate = (batch["texture"] / self.texture_gate).clamp(0.0, 1.0)
+        return (gate * comp + (1.0 - gate) * sdf).mean()
+
     def training_step(self, batch, batch_idx: int):
         loss = super().training_step(batch, batch_idx)
         self.log("train/stage", float(self.current_stage), batch_size=batch["rays_o"].shape[0])
@@ -92,6 +114,6 @@ class NCSDFSystem(NeuSSystem):
     # ---- optimisation ----------------------------------------------------------------------
     def parameter_groups(self) -> list[dict]:
         groups = super().parameter_groups()
-        lr = self.compensation_lr or self.hparams.lr
+        lr = self.hparams.lr if self.compensation_lr is None else self.compensation_lr
         groups.append({"params": list(self.compensation.parameters()), "lr": lr, "name": "compensation"})
         return groups

@@ -87,6 +87,11 @@ class NeuSSystem(L.LightningModule):
         """The rendered normal compared with the prior (stage 1: the SDF normal), in world frame."""
         return out["normal"]
 
+    def normal_term(self, out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        """L_n between the supervised rendered normal (in the camera frame) and the prior."""
+        pred_cam = world_to_camera(self.supervised_normal(out, batch), batch["rotation"])
+        return normal_loss(pred_cam, batch["normal"])
+
     # ---- training --------------------------------------------------------------------------
     def on_train_batch_start(self, batch, batch_idx: int) -> None:
         for module in (self.geometry, self.variance):
@@ -96,8 +101,7 @@ class NeuSSystem(L.LightningModule):
     def compute_losses(self, out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         losses = {"color": color_loss(out["rgb"], batch["rgb"]), "eikonal": eikonal_loss(out["gradients"])}
         if self.hparams.lambda_n > 0:
-            pred_cam = world_to_camera(self.supervised_normal(out, batch), batch["rotation"])
-            losses["normal"] = normal_loss(pred_cam, batch["normal"])
+            losses["normal"] = self.normal_term(out, batch)
         total = losses["color"] + self.hparams.lambda_e * losses["eikonal"]
         if "normal" in losses:
             total = total + self.hparams.lambda_n * losses["normal"]
