@@ -204,3 +204,16 @@ def test_texture_gate_without_texture_maps_is_one_clear_error():
     out, batch = _rays()
     with pytest.raises(ValueError, match="sampler=ips"):
         _stage2_system(texture_gate=0.2).normal_term(out, batch)
+
+
+def test_texture_gate_with_a_sampler_without_texture_fails_at_fit_start():
+    import types
+
+    import pytest
+
+    system = _stage2_system(texture_gate=0.2)
+    system._trainer = types.SimpleNamespace(datamodule=types.SimpleNamespace(sampler=object()))
+    with pytest.raises(ValueError, match="sampler=ips"):
+        system.on_fit_start()
+    system._trainer.datamodule.sampler = types.SimpleNamespace(texture_at=lambda index: index)
+    system.on_fit_start()  # an IPS-like sampler passes

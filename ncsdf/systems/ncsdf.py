@@ -45,6 +45,18 @@ class NCSDFSystem(NeuSSystem):
         self.stage.fill_(stage)
         self.compensation.requires_grad_(stage >= 2)
 
+    def on_fit_start(self) -> None:
+        sampler = getattr(getattr(self._trainer, "datamodule", None), "sampler", None)
+        if self.texture_gate is not None and sampler is not None and not hasattr(sampler, "texture_at"):
+            raise ValueError(self._no_texture_message())
+
+    @staticmethod
+    def _no_texture_message() -> str:
+        return (
+            "system.texture_gate needs per-pixel texture maps, which only sampler=ips provides; "
+            "use sampler=ips or set system.texture_gate=null"
+        )
+
     def on_load_checkpoint(self, checkpoint: dict) -> None:
         stage = checkpoint["state_dict"].get("stage")
         if stage is not None:
@@ -79,10 +91,7 @@ class NCSDFSystem(NeuSSystem):
         if self.current_stage < 2 or self.texture_gate is None:
             return super().normal_term(out, batch)
         if "texture" not in batch:
-            raise ValueError(
-                "system.texture_gate needs per-pixel texture maps in the batch, which only sampler=ips "
-                "provides; use sampler=ips or set system.texture_gate=null"
-            )
+            raise ValueError(self._no_texture_message())
         rotation, prior = batch["rotation"], batch["normal"]
         comp = normal_loss_per_ray(world_to_camera(self.compensated_normal(out), rotation), prior)
         sdf = normal_loss_per_ray(world_to_camera(out["normal"], rotation), prior)
