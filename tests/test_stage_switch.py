@@ -19,7 +19,8 @@ def stage_log(run_dir: Path) -> dict[int, float]:
 
 def nc_cfg(tiny_cfg, extra):
     return tiny_cfg(["nc=on", "~eval", "callbacks.mesh_export=null", "schedule.val_every=1000",
-                     "trainer.log_every_n_steps=1", "system.compensation.hidden_dim=32"] + extra)
+                     "trainer.log_every_n_steps=1", "system.compensation.hidden_dim=32",
+                     "system.texture_gate=null"] + extra)  # random sampler: the paper's ungated stage 2
 
 
 def test_switch_at_stage2_start_and_compensation_frozen_before(tiny_cfg):

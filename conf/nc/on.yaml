@@ -13,7 +13,7 @@ system:
     inputs: [position, view, normal, feature]   # paper eq. 5: f_n(x, v, n_sdf, F_g)
     detach_inputs: true    # f_n's gradients do not reach the geometry except through the rotated normal; our choice
   compensation_lr: ${schedule.lr}
-  texture_gate: null       # e.g. 0.2: compensate only on textured pixels (needs sampler=ips); our addition
+  texture_gate: 0.2        # compensate only on textured pixels (needs sampler=ips); our addition, null = the paper
 callbacks:
   stage_switch:
     _target_: ncsdf.callbacks.stage_switch.StageSwitch
