@@ -194,6 +194,13 @@ def test_texture_gate_compensates_only_textured_rays():
     assert torch.allclose(system.normal_term(out, {**batch, "texture": torch.full((16,), 0.5)}), on_comp)
     half = system.normal_term(out, {**batch, "texture": torch.full((16,), 0.1)})
     assert torch.allclose(half, 0.5 * (on_sdf + on_comp))
+    from ncsdf.systems.losses import normal_loss_per_ray
+
+    mixed = torch.cat([torch.zeros(8), torch.full((8,), 0.5)])  # f_n runs only on the textured half
+    per_sdf = normal_loss_per_ray(out["normal"], batch["normal"])
+    per_comp = normal_loss_per_ray(system.compensated_normal(out), batch["normal"])
+    expected = torch.cat([per_sdf[:8], per_comp[8:]]).mean()
+    assert torch.allclose(system.normal_term(out, {**batch, "texture": mixed}), expected, atol=1e-6)
     system.texture_gate = None  # the paper's stage 2: N_comp everywhere, no texture needed
     assert torch.allclose(system.normal_term(out, batch), on_comp)
 

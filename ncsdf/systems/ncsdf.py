@@ -93,10 +93,16 @@ class NCSDFSystem(NeuSSystem):
         if "texture" not in batch:
             raise ValueError(self._no_texture_message())
         rotation, prior = batch["rotation"], batch["normal"]
-        comp = normal_loss_per_ray(world_to_camera(self.compensated_normal(out), rotation), prior)
-        sdf = normal_loss_per_ray(world_to_camera(out["normal"], rotation), prior)
         gate = (batch["texture"] / self.texture_gate).clamp(0.0, 1.0)
-        return (gate * comp + (1.0 - gate) * sdf).mean()
+        per_ray = (1.0 - gate) * normal_loss_per_ray(world_to_camera(out["normal"], rotation), prior)
+        # f_n runs only on rays with some texture (g > 0); on most wall pixels g = 0.
+        textured = (gate > 0).nonzero()[:, 0]
+        if textured.numel() > 0:
+            sub = {k: out[k].index_select(0, textured) for k in ("weights", "points", "dirs", "normals", "features")}
+            comp = world_to_camera(self.compensated_normal(sub), rotation.index_select(0, textured))
+            comp_loss = normal_loss_per_ray(comp, prior.index_select(0, textured))
+            per_ray = per_ray.index_add(0, textured, gate.index_select(0, textured) * comp_loss)
+        return per_ray.mean()
 
     def training_step(self, batch, batch_idx: int):
         loss = super().training_step(batch, batch_idx)
