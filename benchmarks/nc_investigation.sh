@@ -9,21 +9,23 @@
 # Variants (all overrides of `+row=ours`):
 #   identity   max_angle 0: f_n outputs the identity, so only the code path and random stream differ
 #              from Hybrid+IPS (the control)
-#   paper      the default: f_n(x, v, n_sdf, F_g), lr 1e-3
+#   paper      the paper's stage 2: f_n(x, v, n_sdf, F_g), lr 1e-3, no texture gate
 #   vn         f_n(v, n_sdf) only;  v: f_n(v) only
 #   lr1e-4     f_n at a tenth of the learning rate
-#   gate       texture-gated compensation (system.texture_gate=0.2)
+#   gate       texture-gated compensation (system.texture_gate=0.2, the default)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${OUT:-multirun/nc_investigation}
 VARIANTS=${VARIANTS:-identity paper vn v lr1e-4 gate}
 PRIORS=${PRIORS:-unbiased biased}
+# The variants as measured: all but `gate` with the gate off (the paper's stage 2).
+UNGATED=system.texture_gate=null
 declare -A OVERRIDES=(
-    [identity]="system.compensation.max_angle_deg=0"
-    [paper]=""
-    [vn]="system.compensation.inputs=[view,normal]"
-    [v]="system.compensation.inputs=[view]"
-    [lr1e-4]="system.compensation_lr=1e-4"
+    [identity]="$UNGATED system.compensation.max_angle_deg=0"
+    [paper]="$UNGATED"
+    [vn]="$UNGATED system.compensation.inputs=[view,normal]"
+    [v]="$UNGATED system.compensation.inputs=[view]"
+    [lr1e-4]="$UNGATED system.compensation_lr=1e-4"
     [gate]="system.texture_gate=0.2"
 )
 runs=()
