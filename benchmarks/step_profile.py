@@ -2,9 +2,13 @@
 
     python benchmarks/step_profile.py                 # the default config (synthetic room, quick schedule)
     python benchmarks/step_profile.py geometry=mlp nc=off --steps 10
+    python benchmarks/step_profile.py --checkpoint RUN/checkpoints/last.ckpt [--keep-denormals] [--val-chunks 8192,2048]
 
 A bare loop over the configured system and pixel sampler (no Lightning, no validation), so the
 numbers are the model's own cost. Prints medians in ms per phase as JSON; stage 2 only with nc=on.
+A freshly initialised model is faster than a trained one when subnormal floats are not flushed
+(as training does by default): `--checkpoint` times the trained weights, `--keep-denormals` the
+unflushed arithmetic.
 """
 
 from __future__ import annotations
@@ -20,6 +24,8 @@ import torch
 from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 
+from ncsdf.utils.numerics import flush_denormals
+
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
 
@@ -28,19 +34,26 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("overrides", nargs="*")
     parser.add_argument("--steps", type=int, default=10, help="timed steps per stage")
     parser.add_argument("--warmup", type=int, default=3)
+    parser.add_argument("--checkpoint", type=Path, help="time these trained weights (a Lightning .ckpt of the same config)")
+    parser.add_argument("--val-chunks", type=str, default="",
+                        help="also time one whole validation view at these chunk sizes, e.g. 8192,2048")
+    parser.add_argument("--keep-denormals", action="store_true", help="do not flush subnormal floats (training flushes them)")
     args = parser.parse_args(argv)
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         cfg = compose("config", overrides=args.overrides)
     L.seed_everything(0, verbose=False)
+    flush_denormals(not args.keep_denormals)
     dm = instantiate(cfg.dataset, sampler=instantiate(cfg.sampler), rays_per_batch=cfg.schedule.rays_per_batch,
                      max_steps=cfg.schedule.max_steps)
     dm.setup("fit")
     system = instantiate(cfg.system)
+    if args.checkpoint is not None:
+        system.load_state_dict(torch.load(args.checkpoint, map_location="cpu", weights_only=False)["state_dict"])
     optimizer = torch.optim.Adam(system.parameter_groups(), lr=cfg.schedule.lr)
     step_for_sampler = cfg.schedule.max_steps // 2
 
     def step() -> tuple[float, float, float, float]:
-        batch = dm.bank.rays(dm.sampler.sample(dm.rays_per_batch, step_for_sampler))
+        batch = dm.training_batch(step_for_sampler)
         t0 = time.perf_counter()
         out = system.render(batch["rays_o"], batch["rays_d"], training=True)
         t1 = time.perf_counter()
@@ -54,15 +67,25 @@ def main(argv: list[str] | None = None) -> None:
 
     stages = [1, 2] if hasattr(system, "set_stage") else [1]
     for stage in stages:
-        if stage == 2:
-            system.set_stage(2)
+        if hasattr(system, "set_stage"):
+            system.set_stage(stage)
         for _ in range(args.warmup):
             step()
         times = [step() for _ in range(args.steps)]
         med = [statistics.median(t) * 1000 for t in zip(*times)]
         print(json.dumps({"stage": stage, "render_ms": round(med[0]), "losses_ms": round(med[1]),
                           "backward_ms": round(med[2]), "adam_ms": round(med[3]), "total_ms": round(sum(med)),
-                          "threads": torch.get_num_threads(), "overrides": args.overrides}), flush=True)
+                          "threads": torch.get_num_threads(), "flush_denormals": not args.keep_denormals,
+                          "checkpoint": str(args.checkpoint) if args.checkpoint else None, "overrides": args.overrides}), flush=True)
+
+    for chunk in [int(c) for c in args.val_chunks.split(",") if c]:
+        system.hparams.val_chunk = chunk
+        view = dm.bank.image_rays(0)
+        start = time.perf_counter()
+        with torch.no_grad():
+            system.render_image(view)
+        print(json.dumps({"validation_view_s": round(time.perf_counter() - start, 2), "val_chunk": chunk,
+                          "pixels": int(view["rays_o"].shape[0]), "flush_denormals": not args.keep_denormals}), flush=True)
 
 
 if __name__ == "__main__":

@@ -15,6 +15,7 @@ from omegaconf import DictConfig, OmegaConf
 from ncsdf.data.scene import SceneError
 from ncsdf.loggers import finish_wandb_runs
 from ncsdf.systems.neus import NonFiniteLossError
+from ncsdf.utils.numerics import flush_denormals
 
 log = logging.getLogger(__name__)
 
@@ -96,6 +97,7 @@ def run(cfg: DictConfig) -> float | None:
         run_dir.mkdir(parents=True, exist_ok=True)
         (run_dir / "config_resolved.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
         L.seed_everything(cfg.seed, workers=True)
+        flush_denormals(bool(cfg.get("flush_denormals", True)))
         finish_wandb_runs()  # never log into a run left open by an earlier job of this process
         trainer, system, datamodule = build(cfg, run_dir)
         trainer.fit(system, datamodule=datamodule, ckpt_path=cfg.ckpt_path)

@@ -136,13 +136,17 @@ class SceneDataModule(L.LightningDataModule):
     def on_after_batch_transfer(self, batch, dataloader_idx: int):
         """Training batches arrive as a step number; draw that step's rays on the device."""
         if self.trainer is not None and self.trainer.training and isinstance(batch, torch.Tensor):
-            step = self.trainer.global_step
-            self.bank.to(batch.device)
-            self.sampler.to(batch.device)
-            index = self.sampler.sample(self.rays_per_batch, step)
-            out = self.bank.rays(index)
-            if hasattr(self.sampler, "texture_at"):
-                out["texture"] = self.sampler.texture_at(index)
+            out = self.training_batch(self.trainer.global_step, batch.device)
             out["step"] = batch
             return out
         return batch
+
+    def training_batch(self, step: int, device: torch.device | str = "cpu") -> dict[str, torch.Tensor]:
+        """The rays of training step `step` on `device` (plus `texture` when the sampler has texture maps)."""
+        self.bank.to(device)
+        self.sampler.to(device)
+        index = self.sampler.sample(self.rays_per_batch, step)
+        out = self.bank.rays(index)
+        if hasattr(self.sampler, "texture_at"):
+            out["texture"] = self.sampler.texture_at(index)
+        return out
