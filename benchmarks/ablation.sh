@@ -2,7 +2,7 @@
 # The paper's ablation table (Table 3) on the synthetic room, plus normal compensation under
 # unbiased priors, at equal steps; then the mean angular error of rendered SDF normals vs GT.
 #
-#   STEPS=1200 bash benchmarks/ablation.sh          # quick CPU schedule length (~14 min per row on 2 cores)
+#   STEPS=1200 bash benchmarks/ablation.sh          # quick CPU schedule length (~10-14 min per row on 2 cores)
 #   ROWS=mlp_baseline,hybrid STEPS=1200 bash benchmarks/ablation.sh   # a subset of the biased rows
 #   UNBIASED_ROWS= bash benchmarks/ablation.sh       # skip the unbiased-prior pair
 #

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Why normal compensation costs F-score at the quick-schedule budget: variants of the Ours row
 # (hybrid + IPS + nc=on, 1200 steps, switch at 300) on the synthetic room, one run each
-# (~14 min per run on 2 CPU cores), then one summary table and a per-region breakdown.
+# (~10-11 min per run on 2 CPU cores), then one summary table and a per-region breakdown.
 #
 #   OUT=multirun/nc_investigation bash benchmarks/nc_investigation.sh
 #   VARIANTS="identity gate" PRIORS=unbiased bash benchmarks/nc_investigation.sh   # a subset

@@ -10,7 +10,7 @@ defaults:
   - logger: csv
 
 seed: 0
-flush_denormals: true   # CPU: subnormal floats as zero (late-training steps ~35% faster); see ncsdf/utils/numerics.py
+flush_denormals: true   # CPU: subnormal floats as zero (a trained model steps 1.2-1.4x faster); see ncsdf/utils/numerics.py
 stage2_start: ${schedule.stage2_start}   # nc=on: first step of stage 2 (normal compensation)
 ckpt_path: null          # resume from a checkpoint (e.g. <run>/checkpoints/last.ckpt)
 output_root: outputs

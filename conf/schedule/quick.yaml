@@ -1,5 +1,5 @@
 # @package _global_
-# Quick CPU schedule: `python launch.py` on the synthetic room in about 13-14 minutes on 2 CPU cores.
+# Quick CPU schedule: `python launch.py` on the synthetic room in about 10-11 minutes on 2 CPU cores (README "Default run").
 schedule:
   stage2_start: 300      # 25% of the run in stage 1 (paper: ~20k of 80k-100k steps)
   max_steps: 1200
