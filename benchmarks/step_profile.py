@@ -65,10 +65,10 @@ def main(argv: list[str] | None = None) -> None:
         optimizer.step()
         return t1 - t0, t2 - t1, t3 - t2, time.perf_counter() - t3
 
-    stages = [1, 2] if hasattr(system, "set_stage") else [1]
-    for stage in stages:
-        if hasattr(system, "set_stage"):
-            system.set_stage(stage)
+    two_stage = hasattr(system, "set_stage")
+    for stage in [1, 2] if two_stage else [1]:
+        if two_stage:
+            system.set_stage(stage)  # explicit: a loaded checkpoint may hold either stage
         for _ in range(args.warmup):
             step()
         times = [step() for _ in range(args.steps)]
@@ -78,9 +78,14 @@ def main(argv: list[str] | None = None) -> None:
                           "threads": torch.get_num_threads(), "flush_denormals": not args.keep_denormals,
                           "checkpoint": str(args.checkpoint) if args.checkpoint else None, "overrides": args.overrides}), flush=True)
 
-    for chunk in [int(c) for c in args.val_chunks.split(",") if c]:
+    view = dm.bank.image_rays(0)
+    chunks = [int(c) for c in args.val_chunks.split(",") if c]
+    if chunks:  # one untimed render first: the first whole-image render of a process pays a warm-up
+        system.hparams.val_chunk = chunks[0]
+        with torch.no_grad():
+            system.render_image(view)
+    for chunk in chunks:
         system.hparams.val_chunk = chunk
-        view = dm.bank.image_rays(0)
         start = time.perf_counter()
         with torch.no_grad():
             system.render_image(view)

@@ -4,11 +4,17 @@ from __future__ import annotations
 
 import math
 
+import types
+
 import numpy as np
+import pytest
 import torch
 from scipy.spatial.transform import Rotation
 
 from ncsdf.models.compensation import NormalCompensation, rotate_zyx, rotation_x, rotation_y, rotation_z
+from ncsdf.render.neus import composite
+from ncsdf.systems.losses import normal_loss, normal_loss_per_ray
+from ncsdf.systems.ncsdf import NCSDFSystem
 
 
 def test_rotation_matches_an_independent_construction():
@@ -72,9 +78,6 @@ def test_training_f_n_alone_explains_a_view_dependent_prior_bias():
 
 
 def test_compensated_normal_skipping_negligible_weights_matches_the_full_sum():
-    from ncsdf.render.neus import composite
-    from ncsdf.systems.ncsdf import NCSDFSystem
-
     torch.manual_seed(0)
     f_n = NormalCompensation(feature_dim=4, hidden_dim=16)
     torch.nn.init.normal_(f_n.mlp[-1].weight, std=0.5)  # non-trivial rotations
@@ -150,8 +153,6 @@ def test_inputs_select_what_f_n_reads():
 
 
 def test_unknown_or_empty_inputs_are_rejected():
-    import pytest
-
     with pytest.raises(ValueError, match="subset"):
         NormalCompensation(feature_dim=4, inputs=["position", "colour"])
     with pytest.raises(ValueError, match="subset"):
@@ -159,8 +160,6 @@ def test_unknown_or_empty_inputs_are_rejected():
 
 
 def _stage2_system(texture_gate):
-    from ncsdf.systems.ncsdf import NCSDFSystem
-
     system = NCSDFSystem.__new__(NCSDFSystem)
     torch.nn.Module.__init__(system)
     system.compensation = _nontrivial_f_n(detach_inputs=True)
@@ -183,8 +182,6 @@ def _rays(n=16, samples=8):
 
 
 def test_texture_gate_compensates_only_textured_rays():
-    from ncsdf.systems.losses import normal_loss
-
     out, batch = _rays()
     system = _stage2_system(texture_gate=0.2)
     on_sdf = normal_loss(out["normal"], batch["normal"])
@@ -194,8 +191,6 @@ def test_texture_gate_compensates_only_textured_rays():
     assert torch.allclose(system.normal_term(out, {**batch, "texture": torch.full((16,), 0.5)}), on_comp)
     half = system.normal_term(out, {**batch, "texture": torch.full((16,), 0.1)})
     assert torch.allclose(half, 0.5 * (on_sdf + on_comp))
-    from ncsdf.systems.losses import normal_loss_per_ray
-
     mixed = torch.cat([torch.zeros(8), torch.full((8,), 0.5)])  # f_n runs only on the textured half
     per_sdf = normal_loss_per_ray(out["normal"], batch["normal"])
     per_comp = normal_loss_per_ray(system.compensated_normal(out), batch["normal"])
@@ -206,18 +201,12 @@ def test_texture_gate_compensates_only_textured_rays():
 
 
 def test_texture_gate_without_texture_maps_is_one_clear_error():
-    import pytest
-
     out, batch = _rays()
     with pytest.raises(ValueError, match="sampler=ips"):
         _stage2_system(texture_gate=0.2).normal_term(out, batch)
 
 
 def test_texture_gate_with_a_sampler_without_texture_fails_at_fit_start():
-    import types
-
-    import pytest
-
     system = _stage2_system(texture_gate=0.2)
     system._trainer = types.SimpleNamespace(datamodule=types.SimpleNamespace(sampler=object()))
     with pytest.raises(ValueError, match="sampler=ips"):

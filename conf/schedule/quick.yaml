@@ -13,7 +13,7 @@ schedule:
   up_sample_steps: 2
   val_every: 600
   checkpoint_every: 600
-  val_chunk: 2048         # rays per validation chunk: 8192 was 3.4x slower on CPU (cache), 2048 = 512
+  val_chunk: 2048         # rays per validation chunk on CPU: 8192 is ~3x slower (cache-bound), 512 no faster
   final_min_inv_s: 200.0   # rising floor of the NeuS sharpness tau (null: off)
   inv_s_floor_steps: ${schedule.max_steps}
   mesh_resolution: 160
