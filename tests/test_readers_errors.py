@@ -1,8 +1,9 @@
-"""Each bad input gives one SceneError whose message names the offending file."""
+"""Each bad input gives one SceneError, one line, whose message names the offending file."""
 
 from __future__ import annotations
 
 import json
+from functools import partial
 from pathlib import Path
 
 import cv2
@@ -25,6 +26,7 @@ def expect(read, root: Path, names: str, *words: str) -> str:
     with pytest.raises(SceneError) as info:
         read(root)
     msg = str(info.value)
+    assert "\n" not in msg, msg
     assert names in msg, msg
     for w in words:
         assert w in msg, msg
@@ -55,28 +57,48 @@ def test_monosdf_missing_cameras(scene, tmp_path):
     expect(read_monosdf, root, "cameras.npz", "missing")
 
 
-def test_monosdf_missing_normal_is_count_mismatch(scene, tmp_path):
+def test_monosdf_missing_normal_names_the_file(scene, tmp_path):
     root = _mono(scene, tmp_path)
     (root / "000001_normal.npy").unlink()
-    expect(read_monosdf, root, str(root), "3 *_rgb.png images but 2 *_normal.npy")
+    msg = expect(read_monosdf, root, str(root / "000001_normal.npy"), "missing normal prior for 000001_rgb.png")
+    assert msg.startswith(f"{root / '000001_normal.npy'}: "), msg
+
+
+def test_monosdf_several_missing_priors_are_listed(tmp_path):
+    root = write_monosdf(room_scene(13, 8, 6), tmp_path / "m")
+    for i in range(1, 13):
+        (root / f"{i:06d}_normal.npy").unlink()
+    msg = expect(read_monosdf, root, "000001_normal.npy", "12 of 13 normal prior files are missing", "and 2 more")
+    assert all(f"{i:06d}_normal.npy" in msg for i in range(1, 11)), msg
+    assert "000011_normal.npy" not in msg, msg
 
 
 def test_monosdf_unpaired_prior_name(scene, tmp_path):
     root = _mono(scene, tmp_path)
     (root / "000001_normal.npy").rename(root / "000007_normal.npy")
-    expect(read_monosdf, root, "000001_normal.npy", "missing", "000001_rgb.png")
+    expect(read_monosdf, root, "000001_normal.npy", "missing", "000001_rgb.png", "000007_normal.npy",
+           "without an image")
 
 
-def test_monosdf_depth_count_mismatch(scene, tmp_path):
+def test_monosdf_prior_without_image(scene, tmp_path):
+    root = _mono(scene, tmp_path)
+    np.save(root / "000005_normal.npy", np.load(root / "000000_normal.npy"))
+    expect(read_monosdf, root, str(root / "000005_normal.npy"), "normal prior has no image", "000005_rgb.png")
+    (root / "000005_normal.npy").unlink()
+    np.save(root / "000009_depth.npy", np.load(root / "000000_depth.npy"))
+    expect(read_monosdf, root, str(root / "000009_depth.npy"), "depth prior has no image", "000009_rgb.png")
+
+
+def test_monosdf_missing_depth_names_the_file(scene, tmp_path):
     root = _mono(scene, tmp_path)
     (root / "000002_depth.npy").unlink()
-    expect(read_monosdf, root, str(root), "but 2 *_depth.npy")
+    expect(read_monosdf, root, str(root / "000002_depth.npy"), "missing depth prior for 000002_rgb.png")
 
 
 def test_monosdf_camera_count_mismatch(scene, tmp_path):
     root = _mono(scene, tmp_path)
     _save_cams(root, world_mat_2=None, scale_mat_2=None)
-    expect(read_monosdf, root, "cameras.npz", "3 images", "[2]")
+    expect(read_monosdf, root, "cameras.npz", "3 images", "[2]", "000002_rgb.png")
     root = _mono(scene, tmp_path / "extra")
     cams = dict(np.load(root / "cameras.npz"))
     _save_cams(root, world_mat_3=cams["world_mat_0"], scale_mat_3=cams["scale_mat_0"])
@@ -173,6 +195,30 @@ def test_sdfstudio_missing_image_file(scene, tmp_path):
     expect(read_sdfstudio, root, "000001_rgb.png", "missing")
 
 
+def test_sdfstudio_missing_images_are_listed(scene, tmp_path):
+    root, _ = _sdf(scene, tmp_path)
+    (root / "000000_rgb.png").unlink()
+    (root / "000002_rgb.png").unlink()
+    expect(read_sdfstudio, root, str(root / "000000_rgb.png"), "missing image for frames[0]",
+           "2 of 3 image files are missing: 000000_rgb.png, 000002_rgb.png")
+
+
+def test_sdfstudio_missing_normal_file(scene, tmp_path):
+    root, _ = _sdf(scene, tmp_path)
+    (root / "000001_normal.npy").unlink()
+    msg = expect(read_sdfstudio, root, str(root / "000001_normal.npy"), "missing normal prior for frames[1]",
+                 "000001_rgb.png", "mono_normal_path")
+    assert msg.startswith(f"{root / '000001_normal.npy'}: "), msg
+
+
+def test_sdfstudio_missing_depth_file(scene, tmp_path):
+    root, _ = _sdf(scene, tmp_path)
+    (root / "000002_depth.npy").unlink()
+    expect(read_sdfstudio, root, str(root / "000002_depth.npy"), "missing depth prior for frames[2]",
+           "000002_rgb.png", "mono_depth_path")
+    assert read_sdfstudio(root, load_depth=False).depths is None  # not needed, not checked
+
+
 def test_sdfstudio_missing_normal_path_key(scene, tmp_path):
     root, meta = _sdf(scene, tmp_path)
     del meta["frames"][2]["mono_normal_path"]
@@ -184,7 +230,7 @@ def test_sdfstudio_depth_count_mismatch(scene, tmp_path):
     root, meta = _sdf(scene, tmp_path)
     del meta["frames"][0]["mono_depth_path"]
     _put(root, meta)
-    expect(read_sdfstudio, root, "meta_data.json", "3 frames but only 2")
+    expect(read_sdfstudio, root, "meta_data.json", "3 frames but only 2", "frames[0] (000000_rgb.png)")
 
 
 def test_sdfstudio_unsupported_camera_model(scene, tmp_path):
@@ -262,7 +308,13 @@ def test_icl_pose_count_mismatch(scene, tmp_path):
     root = _icl(scene, tmp_path)
     rows = np.loadtxt(root / "livingRoom0.gt.sim")
     np.savetxt(root / "livingRoom0.gt.sim", rows[:6])
-    expect(read_icl, root, "livingRoom0.gt.sim", "2 poses but 3 images")
+    expect(read_icl, root, "livingRoom0.gt.sim", "2 poses but 3 images", "image without a pose: 2.png")
+
+
+def test_icl_missing_image_is_named(scene, tmp_path):
+    root = _icl(scene, tmp_path)
+    (root / "rgb" / "1.png").unlink()
+    expect(read_icl, root, "livingRoom0.gt.sim", "3 poses but 2 images", "missing image 1.png")
 
 
 def test_icl_malformed_pose_file(scene, tmp_path):
@@ -291,7 +343,32 @@ def test_icl_missing_normal_folder(scene, tmp_path):
 def test_icl_missing_normal_file(scene, tmp_path):
     root = _icl(scene, tmp_path)
     (root / "normal" / "2.npy").unlink()
-    expect(read_icl, root, "2.npy", "missing")
+    msg = expect(read_icl, root, str(root / "normal" / "2.npy"), "missing normal prior for rgb/2.png")
+    assert msg.startswith(f"{root / 'normal' / '2.npy'}: "), msg
+
+
+def test_icl_misnamed_normal_files_are_listed(scene, tmp_path):
+    root = _icl(scene, tmp_path)
+    for i in range(3):
+        (root / "normal" / f"{i}.npy").rename(root / "normal" / f"{i:06d}.npy")
+    expect(read_icl, root, str(root / "normal" / "0.npy"), "missing normal prior for rgb/0.png",
+           "3 of 3 normal prior files are missing: normal/0.npy, normal/1.npy, normal/2.npy",
+           "without an image: normal/000000.npy (no rgb/000000.png)")
+
+
+def test_icl_missing_depth_file(scene, tmp_path):
+    root = write_icl(scene, tmp_path / "lr_kt0", depth_dir="mono_depth")
+    read = partial(read_icl, depth_dir="mono_depth")
+    assert read(root).depths is not None
+    (root / "mono_depth" / "1.npy").unlink()
+    expect(read, root, str(root / "mono_depth" / "1.npy"), "missing depth prior for rgb/1.png")
+    expect(partial(read_icl, depth_dir="nope"), root, str(root / "nope"), "missing depth prior folder")
+
+
+def test_icl_stride_checks_only_kept_frames(scene, tmp_path):
+    root = _icl(scene, tmp_path)
+    (root / "normal" / "1.npy").unlink()  # frame 1 is skipped with stride 2
+    assert read_icl(root, frame_stride=2).num_images == 2
 
 
 def test_icl_normal_wrong_shape(scene, tmp_path):

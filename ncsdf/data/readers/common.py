@@ -38,6 +38,70 @@ def require_dir(path: Path, what: str) -> Path:
     return path
 
 
+# At most this many file names are listed in one error message; the rest are counted.
+MAX_LISTED = 10
+
+
+def list_names(names: Sequence[str], limit: int = MAX_LISTED) -> str:
+    """'a, b, c' for up to `limit` names, then 'and N more'."""
+    names = list(names)
+    shown = ", ".join(names[:limit])
+    return shown + (f" and {len(names) - limit} more" if len(names) > limit else "")
+
+
+def short_name(path: Path, root: Path | None = None) -> str:
+    """The path relative to root where it lies under it, else its file name."""
+    if root is not None:
+        try:
+            return str(path.relative_to(root))
+        except ValueError:
+            pass
+    return path.name
+
+
+def pairing_error(what: str, missing: Sequence[tuple[Path, str]], total: int,
+                  unpaired: Sequence[tuple[Path, str]] = (), root: Path | None = None) -> SceneError | None:
+    """One-line SceneError naming the files of one kind (`what`, e.g. "normal prior") that do not pair up.
+
+    missing:  (expected path, the image or frame it belongs to) of each file that is not there;
+    unpaired: (path, the image it would belong to) of each file that has no image;
+    total:    how many files of this kind were expected (for "k of total").
+    The message starts with the first offending path, `<path>: <problem>`, then lists up to
+    MAX_LISTED names of each sort; None when nothing is missing or unpaired.
+    """
+    if not missing and not unpaired:
+        return None
+    parts = []
+    if missing:
+        path, owner = missing[0]
+        parts.append(f"{path}: missing {what} for {owner}")
+        if len(missing) > 1:
+            parts.append(f"{len(missing)} of {total} {what} files are missing: "
+                         f"{list_names([short_name(p, root) for p, _ in missing])}")
+    else:
+        path, owner = unpaired[0]
+        parts.append(f"{path}: {what} has no image ({owner} not found)")
+    if unpaired and (missing or len(unpaired) > 1):
+        parts.append(f"{len(unpaired)} {what} file{'s' if len(unpaired) > 1 else ''} without an image: "
+                     f"{list_names([f'{short_name(p, root)} (no {o})' for p, o in unpaired])}")
+    return SceneError("; ".join(parts))
+
+
+def require_paired(what: str, missing: Sequence[tuple[Path, str]], total: int,
+                   unpaired: Sequence[tuple[Path, str]] = (), root: Path | None = None) -> None:
+    """Raise pairing_error(...) when any file is missing or unpaired."""
+    err = pairing_error(what, missing, total, unpaired, root)
+    if err is not None:
+        raise err
+
+
+def require_files(what: str, expected: Sequence[tuple[Path, str]], root: Path | None = None) -> list[Path]:
+    """The expected paths, after checking that all of them exist; else one SceneError naming the missing
+    ones (expected: (path, the image or frame it belongs to))."""
+    require_paired(what, [(p, o) for p, o in expected if not p.is_file()], len(expected), root=root)
+    return [p for p, _ in expected]
+
+
 def num_workers() -> int:
     """Decoder threads: cv2 and numpy release the GIL while decoding, so a few threads per core help."""
     return max(1, min(8, 2 * (os.cpu_count() or 1)))

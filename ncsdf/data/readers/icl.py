@@ -39,6 +39,7 @@ import numpy as np
 
 from ncsdf.data.readers.common import (
     check_pose,
+    list_names,
     load_depths,
     load_images,
     load_normals,
@@ -46,6 +47,7 @@ from ncsdf.data.readers.common import (
     natural_key,
     require_dir,
     require_file,
+    require_paired,
     to_normalized,
 )
 from ncsdf.data.scene import Scene, SceneError
@@ -127,6 +129,34 @@ def find_pose_file(root: Path, pose_format: str) -> Path:
     return found[0]
 
 
+def count_mismatch(pose_path: Path, num_poses: int, rgb_dir: Path, rgb_all: list[Path]) -> str:
+    """'<poses>: N poses but M images in <rgb dir>', naming the frames 0..N-1 that have no image and the
+    images that have no pose (frames are numbered by file name)."""
+    names = {p.name for p in rgb_all}
+    expected = {f"{i}.png" for i in range(num_poses)}
+    absent = sorted(expected - names, key=lambda n: natural_key(Path(n)))
+    surplus = sorted(names - expected, key=lambda n: natural_key(Path(n)))
+    msg = f"{pose_path}: {num_poses} poses but {len(rgb_all)} images in {rgb_dir}"
+    if absent:
+        msg += f"; missing image{'s' if len(absent) > 1 else ''} {list_names(absent)}"
+    if surplus:
+        msg += f"; image{'s' if len(surplus) > 1 else ''} without a pose: {list_names(surplus)}"
+    return msg
+
+
+def prior_files(root: Path, folder: Path, rgb: list[Path], rgb_all: list[Path], what: str) -> list[Path]:
+    """`folder/<frame>.npy` for each image in rgb, checked to exist; when some are missing, one SceneError
+    names them, and names the .npy files there that belong to no image (a naming mismatch, say)."""
+    expected = [(folder / f"{p.stem}.npy", f"rgb/{p.name}") for p in rgb]
+    missing = [(f, owner) for f, owner in expected if not f.is_file()]
+    if missing:
+        stems = {p.stem for p in rgb_all}
+        unpaired = [(f, f"rgb/{f.stem}.png") for f in sorted(folder.glob("*.npy"), key=natural_key)
+                    if f.stem not in stems]
+        require_paired(what, missing, len(expected), unpaired, root)
+    return [f for f, _ in expected]
+
+
 def read_icl(
     root: str | Path,
     name: str | None = None,
@@ -150,7 +180,7 @@ def read_icl(
     pose_path = require_file(Path(pose_file), "trajectory file") if pose_file else find_pose_file(root, pose_format)
     poses = read_sim_poses(pose_path) if pose_format == "sim" else read_tum_poses(pose_path)
     if len(poses) != len(rgb_all):
-        raise SceneError(f"{pose_path}: {len(poses)} poses but {len(rgb_all)} images in {rgb_dir}")
+        raise SceneError(count_mismatch(pose_path, len(poses), rgb_dir, rgb_all))
     if frame_stride < 1:
         raise SceneError(f"frame_stride must be >= 1, got {frame_stride}")
     keep = np.arange(0, len(rgb_all), frame_stride)[:max_frames]
@@ -168,8 +198,11 @@ def read_icl(
         for i, k in enumerate(keep):
             check_pose(c2w[i], f"{pose_path} (frame {k}, after pose_to_world)")
     prior_dir = require_dir(root / normal_dir, f"normal prior folder ({normal_dir}/<frame>.npy, see docs/datasets.md)")
-    normal_files = [prior_dir / f"{p.stem}.npy" for p in rgb]
-    depth_files = [root / depth_dir / f"{p.stem}.npy" for p in rgb] if depth_dir else []
+    normal_files = prior_files(root, prior_dir, rgb, rgb_all, "normal prior")
+    depth_files = []
+    if depth_dir:
+        depth_root = require_dir(root / depth_dir, f"depth prior folder ({depth_dir}/<frame>.npy, dataset depth_dir)")
+        depth_files = prior_files(root, depth_root, rgb, rgb_all, "depth prior")
 
     images = load_images(rgb)
     h, w = images.shape[1:3]

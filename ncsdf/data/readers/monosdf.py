@@ -13,14 +13,16 @@ import cv2
 import numpy as np
 
 from ncsdf.data.readers.common import (
+    MAX_LISTED,
     decode_monosdf_normal,
+    list_names,
     load_depths,
     load_images,
     load_normals,
     load_npy,
-    read_image_u8,
     require_dir,
     require_file,
+    require_paired,
 )
 from ncsdf.data.scene import Scene, SceneError
 
@@ -44,11 +46,6 @@ def decompose_projection(P: np.ndarray, where: str) -> tuple[np.ndarray, np.ndar
     return K, c2w
 
 
-def load_rgb(path: Path) -> np.ndarray:
-    """Read an 8-bit image as (H, W, 3) float32 RGB in [0, 1]."""
-    return read_image_u8(Path(path)).astype(np.float32) / 255.0
-
-
 def load_monosdf_normal(path: Path, height: int, width: int) -> np.ndarray:
     """Read a (3, H, W) [0, 1] normal file as (H, W, 3) unit vectors in [-1, 1]."""
     path = Path(path)
@@ -60,18 +57,19 @@ def _frames(root: Path, suffix: str) -> dict[str, Path]:
     return {p.name[: -len(suffix)]: p for p in sorted(root.glob(f"*{suffix}"))}
 
 
-def _paired(root: Path, rgb: dict[str, Path], other: dict[str, Path], suffix: str) -> list[Path]:
-    """`other`'s files in rgb order; a count mismatch or an unpaired frame id is an error naming it."""
-    if len(other) != len(rgb):
-        raise SceneError(f"{root}: {len(rgb)} *_rgb.png images but {len(other)} *{suffix} files")
-    missing = [k for k in rgb if k not in other]
-    if missing:
-        raise SceneError(f"{root / (missing[0] + suffix)}: missing (the {suffix} file of {rgb[missing[0]].name})")
+def _paired(root: Path, rgb: dict[str, Path], other: dict[str, Path], suffix: str, what: str) -> list[Path]:
+    """`other`'s files in rgb order; any image without a file and any file without an image is an error
+    naming them (`what` says what the files are, e.g. "normal prior")."""
+    missing = [(root / f"{k}{suffix}", rgb[k].name) for k in rgb if k not in other]
+    unpaired = [(other[k], f"{k}_rgb.png") for k in other if k not in rgb]
+    require_paired(what, missing, len(rgb), unpaired, root)
     return [other[k] for k in rgb]
 
 
-def read_monosdf_cameras(cam_file: Path, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """K (n,3,3), normalized c2w (n,4,4) and scale_mat (4,4) from cameras.npz for n images."""
+def read_monosdf_cameras(cam_file: Path, n: int, images: list[str] | None = None
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """K (n,3,3), normalized c2w (n,4,4) and scale_mat (4,4) from cameras.npz for n images
+    (`images`: their file names, in index order, to name the ones without a camera)."""
     require_file(cam_file, "camera file (cameras.npz with world_mat_i and scale_mat_i)")
     try:
         cams = dict(np.load(cam_file))
@@ -79,10 +77,14 @@ def read_monosdf_cameras(cam_file: Path, n: int) -> tuple[np.ndarray, np.ndarray
         raise SceneError(f"{cam_file}: cannot be read as an .npz archive ({exc})") from None
     missing = [i for i in range(n) if f"world_mat_{i}" not in cams or f"scale_mat_{i}" not in cams]
     if missing:
-        raise SceneError(f"{cam_file}: {n} images but no world_mat/scale_mat for indices {missing[:10]}")
+        which = f" (images {list_names([images[i] for i in missing])})" if images is not None else ""
+        raise SceneError(f"{cam_file}: {n} images but no world_mat/scale_mat for indices "
+                         f"{missing[:MAX_LISTED]}{' and more' if len(missing) > MAX_LISTED else ''}{which}")
     extra = sorted(int(k[10:]) for k in cams if k.startswith("world_mat_") and k[10:].isdigit() and int(k[10:]) >= n)
     if extra:
-        raise SceneError(f"{cam_file}: {n} images but {n + len(extra)} cameras (world_mat_{extra[0]} has no image)")
+        raise SceneError(f"{cam_file}: {n} images but {n + len(extra)} cameras "
+                         f"({list_names([f'world_mat_{i}' for i in extra])} {'has' if len(extra) == 1 else 'have'} "
+                         f"no image)")
     Ks, c2ws = np.empty((n, 3, 3)), np.empty((n, 4, 4))
     for i in range(n):
         wm, sm = np.asarray(cams[f"world_mat_{i}"], np.float64), np.asarray(cams[f"scale_mat_{i}"], np.float64)
@@ -107,10 +109,10 @@ def read_monosdf(root: str | Path, name: str | None = None, load_depth: bool = T
     rgb = _frames(root, "_rgb.png")
     if not rgb:
         raise SceneError(f"{root}: no *_rgb.png images found")
-    normal_files = _paired(root, rgb, _frames(root, "_normal.npy"), "_normal.npy")
+    normal_files = _paired(root, rgb, _frames(root, "_normal.npy"), "_normal.npy", "normal prior")
     depth_found = _frames(root, "_depth.npy") if load_depth else {}
-    depth_files = _paired(root, rgb, depth_found, "_depth.npy") if depth_found else []
-    Ks, c2ws, scale_mat = read_monosdf_cameras(cam_file, len(rgb))
+    depth_files = _paired(root, rgb, depth_found, "_depth.npy", "depth prior") if depth_found else []
+    Ks, c2ws, scale_mat = read_monosdf_cameras(cam_file, len(rgb), [p.name for p in rgb.values()])
     images = load_images(list(rgb.values()))
     h, w = images.shape[1:3]
     normals, stats = load_normals(normal_files, h, w)

@@ -23,11 +23,13 @@ import numpy as np
 from ncsdf.data.readers.common import (
     check_intrinsics,
     check_pose,
+    list_names,
     load_depths,
     load_images,
     load_normals,
     require_dir,
     require_file,
+    require_files,
 )
 from ncsdf.data.scene import Scene, SceneError
 
@@ -89,7 +91,7 @@ def read_sdfstudio(root: str | Path, name: str | None = None, load_depth: bool =
     n, h, w = len(frames), int(meta["height"]), int(meta["width"])
 
     K, c2w = np.empty((n, 3, 3)), np.empty((n, 4, 4))
-    rgb, normal, depth = [], [], []
+    rgb, normal, depth, no_depth = [], [], [], []
     for i, fr in enumerate(frames):
         where = f"{meta_file} (frames[{i}])"
         for key in ("rgb_path", "camtoworld", "intrinsics"):
@@ -102,14 +104,19 @@ def read_sdfstudio(root: str | Path, name: str | None = None, load_depth: bool =
         check_pose(c2w[i], f"{where} camtoworld")
         K[i] = check_intrinsics(_matrix(fr["intrinsics"], ((3, 3), (4, 4)), f"{where} intrinsics"),
                                 f"{where} intrinsics")
-        rgb.append(require_file(root / fr["rgb_path"], f"image of frames[{i}] (rgb_path in {meta_file.name})"))
-        normal.append(require_file(root / fr["mono_normal_path"],
-                                   f"normal prior of frames[{i}] (mono_normal_path in {meta_file.name})"))
+        frame = f"frames[{i}] ({fr['rgb_path']})"
+        rgb.append((root / fr["rgb_path"], f"frames[{i}] (rgb_path in {meta_file.name})"))
+        normal.append((root / fr["mono_normal_path"], f"{frame}, mono_normal_path in {meta_file.name}"))
         if load_depth and "mono_depth_path" in fr:
-            depth.append(require_file(root / fr["mono_depth_path"],
-                                      f"depth prior of frames[{i}] (mono_depth_path in {meta_file.name})"))
-    if depth and len(depth) != n:
-        raise SceneError(f"{meta_file}: {n} frames but only {len(depth)} have a mono_depth_path")
+            depth.append((root / fr["mono_depth_path"], f"{frame}, mono_depth_path in {meta_file.name}"))
+        elif load_depth:
+            no_depth.append(frame)
+    if depth and no_depth:
+        raise SceneError(f"{meta_file}: {n} frames but only {len(depth)} have a mono_depth_path; "
+                         f"{list_names(no_depth)} {'has' if len(no_depth) == 1 else 'have'} none")
+    rgb = require_files("image", rgb, root)
+    normal = require_files("normal prior", normal, root)
+    depth = require_files("depth prior", depth, root)
 
     worldtogt = _matrix(meta.get("worldtogt", np.eye(4).tolist()), ((4, 4),), f"{meta_file} worldtogt")
     check_similarity(worldtogt, f"{meta_file} worldtogt")
