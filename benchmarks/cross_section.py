@@ -1,8 +1,8 @@
-"""Horizontal cross-sections of reconstructed meshes against the synthetic room's GT mesh.
+"""Horizontal cross-sections of reconstructed meshes against the GT mesh of the run's scene.
 
     python benchmarks/cross_section.py RUN_DIR [RUN_DIR ...] --z 0.6 1.2 --out docs/cross_section.png
 
-One panel per height z (metres above the floor): the GT section in black, each run's `mesh.ply` in
+One panel per height z (world z in metres; the synthetic room's floor is at z = 0): the GT section in black, each run's `mesh.ply` in
 its own colour, 1 px = 1 cm, with a 1 m scale bar. Shows where walls bend or bulge and which thin
 parts (legs, the lamp pole) are missing, which the F-score alone does not.
 """
@@ -10,15 +10,13 @@ parts (legs, the lamp pole) are missing, which the F-score alone does not.
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 import cv2
 import numpy as np
 import trimesh
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from fscore_vs_time import scene_dir  # noqa: E402  (same folder: the run's synthetic scene)
+from ncsdf.run_dir import MESH, load_run
 
 COLORS = [(0, 0, 230), (220, 90, 0), (0, 150, 0), (160, 0, 160)]  # BGR
 PX_PER_M = 100
@@ -59,11 +57,11 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if len(args.runs) > len(COLORS):
         parser.error(f"at most {len(COLORS)} runs per picture")
-    missing = [str(r) for r in args.runs if not (r / "mesh.ply").is_file()]
+    missing = [str(r) for r in args.runs if not (r / MESH).is_file()]
     if missing:
-        parser.error("no mesh.ply in " + ", ".join(missing))
-    gt = trimesh.load(scene_dir(args.runs[0]) / "gt_mesh.ply", force="mesh")
-    preds = [trimesh.load(r / "mesh.ply", force="mesh") for r in args.runs]
+        parser.error(f"no {MESH} in " + ", ".join(missing))
+    gt = trimesh.load(load_run(args.runs[0], load_weights=False).scene.gt_mesh_path, force="mesh")
+    preds = [trimesh.load(r / MESH, force="mesh") for r in args.runs]
     names = args.names or [r.name for r in args.runs]
     panels = [panel(gt, preds, names, z) for z in args.z]
     args.out.parent.mkdir(parents=True, exist_ok=True)

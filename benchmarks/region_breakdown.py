@@ -1,9 +1,9 @@
-"""Recall and precision per region of the synthetic room (floor, ceiling, walls, objects).
+"""Recall and precision per region of a box-shaped room (synthetic or analytic): floor, ceiling, walls, objects.
 
     python benchmarks/region_breakdown.py RUN_DIR [RUN_DIR ...] [--threshold 0.05]
 
-Scores each run's `mesh.ply` with the visibility protocol (as the run's own evaluation), then splits
-the visible GT points by region (floor z = 0, ceiling, the four walls, everything else = objects);
+Scores each run's `mesh.ply` with the run's own evaluation protocol, then splits the (visible) GT
+points by region of the box-shaped room (floor, ceiling, the four walls, everything else = objects);
 predicted points are assigned the region of their nearest GT point. Prints one JSON line per run:
 which parts of the room the F-score is lost on.
 """
@@ -12,18 +12,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 from scipy.spatial import cKDTree
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from fscore_vs_time import scene_dir  # noqa: E402  (same folder: the run's synthetic scene)
-
-from ncsdf.eval.cameras import load_monosdf_cameras  # noqa: E402
-from ncsdf.eval.io import load_mesh  # noqa: E402
-from ncsdf.eval.protocols import evaluate_meshes  # noqa: E402
+from ncsdf.eval.io import load_mesh
+from ncsdf.eval.protocols import evaluate_meshes
+from ncsdf.eval.score import scene_cameras
+from ncsdf.run_dir import MESH, load_run
 
 REGIONS = ("floor", "ceiling", "wall", "object")
 
@@ -41,10 +39,10 @@ def regions(points: np.ndarray, lo: np.ndarray, hi: np.ndarray, tol: float = 0.0
 
 
 def breakdown(run_dir: Path, threshold: float) -> dict:
-    root = scene_dir(run_dir)
-    gt = load_mesh(root / "gt_mesh.ply")
-    result = evaluate_meshes(load_mesh(run_dir / "mesh.ply"), gt, "visibility", load_monosdf_cameras(root),
-                             threshold=threshold)
+    run = load_run(run_dir, load_weights=False)
+    settings = replace(run.eval_settings, threshold=threshold)
+    gt = load_mesh(run.scene.gt_mesh_path)
+    result = evaluate_meshes(load_mesh(run_dir / MESH), gt, settings, scene_cameras(run.scene, settings))
     lo, hi = gt.bounds
     gt_pts, pred_pts = result.gt_points.points, result.pred_points.points
     gt_region = regions(gt_pts, lo, hi)
@@ -67,8 +65,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--threshold", type=float, default=0.05)
     args = parser.parse_args(argv)
     for run in args.runs:
-        if not (run / "mesh.ply").is_file():
-            parser.error(f"{run}: no mesh.ply")
+        if not (run / MESH).is_file():
+            parser.error(f"{run}: no {MESH}")
         print(json.dumps(breakdown(run, args.threshold)), flush=True)
 
 

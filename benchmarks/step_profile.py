@@ -2,13 +2,14 @@
 
     python benchmarks/step_profile.py                 # the default config (synthetic room, quick schedule)
     python benchmarks/step_profile.py geometry=mlp nc=off --steps 10
-    python benchmarks/step_profile.py --checkpoint RUN/checkpoints/last.ckpt [--keep-denormals] [--val-chunks 8192,2048]
+    python benchmarks/step_profile.py dataset=analytic/tiny     # any dataset
+    python benchmarks/step_profile.py --run RUN_DIR [--keep-denormals] [--val-chunks 8192,2048]
 
 A bare loop over the configured system and pixel sampler (no Lightning, no validation), so the
 numbers are the model's own cost. Prints medians in ms per phase as JSON; stage 2 only with nc=on.
 A freshly initialised model is faster than a trained one when subnormal floats are not flushed
-(as training does by default): `--checkpoint` times the trained weights, `--keep-denormals` the
-unflushed arithmetic.
+(as training does by default): `--run` times a finished run's trained model with its own config,
+`--keep-denormals` the unflushed arithmetic.
 """
 
 from __future__ import annotations
@@ -24,6 +25,8 @@ import torch
 from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 
+from ncsdf.run_dir import load_run
+from ncsdf.systems.ncsdf import NCSDFSystem
 from ncsdf.utils.numerics import flush_denormals
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
@@ -34,26 +37,29 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("overrides", nargs="*")
     parser.add_argument("--steps", type=int, default=10, help="timed steps per stage")
     parser.add_argument("--warmup", type=int, default=3)
-    parser.add_argument("--checkpoint", type=Path, help="time these trained weights (a Lightning .ckpt of the same config)")
+    parser.add_argument("--run", type=Path, help="time this finished run's trained model (its config; overrides are ignored)")
     parser.add_argument("--val-chunks", type=str, default="",
                         help="also time one whole validation view at these chunk sizes, e.g. 8192,2048")
     parser.add_argument("--keep-denormals", action="store_true", help="do not flush subnormal floats (training flushes them)")
     args = parser.parse_args(argv)
-    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        cfg = compose("config", overrides=args.overrides)
     L.seed_everything(0, verbose=False)
     flush_denormals(not args.keep_denormals)
-    dm = instantiate(cfg.dataset, sampler=instantiate(cfg.sampler), rays_per_batch=cfg.schedule.rays_per_batch,
-                     max_steps=cfg.schedule.max_steps)
-    dm.setup("fit")
-    system = instantiate(cfg.system)
-    if args.checkpoint is not None:
-        system.load_state_dict(torch.load(args.checkpoint, map_location="cpu", weights_only=False)["state_dict"])
+    if args.run is not None:
+        loaded = load_run(args.run)
+        cfg, system, dm = loaded.config, loaded.system, loaded.datamodule
+        system.train()
+    else:
+        with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+            cfg = compose("config", overrides=args.overrides)
+        dm = instantiate(cfg.dataset)
+        dm.setup("fit")
+        system = instantiate(cfg.system)
     optimizer = torch.optim.Adam(system.parameter_groups(), lr=cfg.schedule.lr)
-    step_for_sampler = cfg.schedule.max_steps // 2
+    total_steps = cfg.schedule.max_steps
+    step_for_sampler = total_steps // 2
 
     def step() -> tuple[float, float, float, float]:
-        batch = dm.training_batch(step_for_sampler)
+        batch = dm.training_batch(step_for_sampler, total_steps)
         t0 = time.perf_counter()
         out = system.render(batch["rays_o"], batch["rays_d"], training=True)
         t1 = time.perf_counter()
@@ -65,7 +71,7 @@ def main(argv: list[str] | None = None) -> None:
         optimizer.step()
         return t1 - t0, t2 - t1, t3 - t2, time.perf_counter() - t3
 
-    two_stage = hasattr(system, "set_stage")
+    two_stage = isinstance(system, NCSDFSystem)
     for stage in [1, 2] if two_stage else [1]:
         if two_stage:
             system.set_stage(stage)  # explicit: a loaded checkpoint may hold either stage
@@ -76,7 +82,7 @@ def main(argv: list[str] | None = None) -> None:
         print(json.dumps({"stage": stage, "render_ms": round(med[0]), "losses_ms": round(med[1]),
                           "backward_ms": round(med[2]), "adam_ms": round(med[3]), "total_ms": round(sum(med)),
                           "threads": torch.get_num_threads(), "flush_denormals": not args.keep_denormals,
-                          "checkpoint": str(args.checkpoint) if args.checkpoint else None, "overrides": args.overrides}), flush=True)
+                          "run": str(args.run) if args.run else None, "overrides": args.overrides}), flush=True)
 
     view = dm.bank.image_rays(0)
     chunks = [int(c) for c in args.val_chunks.split(",") if c]

@@ -63,7 +63,7 @@ def main(argv: list[str] | None = None) -> dict:
         cfg = compose("config", overrides=overrides)
     L.seed_everything(0, verbose=False)
     total = args.steps + args.warmup
-    dm = instantiate(cfg.dataset, sampler=instantiate(cfg.sampler), rays_per_batch=args.rays, max_steps=total)
+    dm = instantiate(cfg.dataset)
     system = instantiate(cfg.system)
     timer = StepTimer()
     trainer = L.Trainer(

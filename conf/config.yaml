@@ -6,30 +6,34 @@ defaults:
   - geometry: hybrid          # the paper's full method by default: hybrid + ips + nc=on
   - sampler: ips
   - nc: "on"
-  - schedule: quick
+  - size: cpu               # how big: network widths (after geometry and nc, which it narrows)
+  - schedule: quick          # how long: steps, rays, samples (schedule=paper selects size=paper)
   - logger: csv
 
 seed: 0
 flush_denormals: true   # CPU: subnormal floats as zero (a trained model steps 1.2-1.4x faster); see ncsdf/utils/numerics.py
-stage2_start: ${schedule.stage2_start}   # nc=on: first step of stage 2 (normal compensation)
 ckpt_path: null          # resume from a checkpoint (e.g. <run>/checkpoints/last.ckpt)
 output_root: outputs
 run_dir: ${output_root}/manual   # used only outside a Hydra app (tests, notebooks)
+
+dataset:                 # every dataset option adds its own keys to these
+  sampler: ${sampler}
+  rays_per_batch: ${schedule.rays_per_batch}
 
 system:
   geometry: ${geometry}
   color:
     _target_: ncsdf.models.color.ColorNet
     feature_dim: ${geometry.feature_dim}
-    hidden_dim: 256
+    hidden_dim: 256        # size=cpu narrows it
     num_layers: 4          # paper 4.1: colour MLP with 4 hidden layers
     view_frequencies: 4
   variance:
     _target_: ncsdf.models.variance.Variance
     init_inv_s: 20.0       # NeuS init (exp(10 * 0.3))
     min_inv_s: 1.0
-    final_min_inv_s: ${schedule.final_min_inv_s}   # floor rises to this (null: learned tau only)
-    floor_steps: ${schedule.inv_s_floor_steps}
+    final_min_inv_s: ${schedule.final_min_inv_s}   # floor rises to this (null: learned tau only, NeuS)
+    floor_fraction: 1.0    # ... over this fraction of the run
   n_samples: ${schedule.n_samples}
   n_importance: ${schedule.n_importance}
   up_sample_steps: ${schedule.up_sample_steps}
@@ -37,7 +41,6 @@ system:
   lambda_e: 0.1            # paper 4.1
   lr: ${schedule.lr}
   warmup_steps: ${schedule.warmup_steps}
-  max_steps: ${schedule.max_steps}
   lr_final_ratio: ${schedule.lr_final_ratio}
   cos_anneal_steps: ${schedule.cos_anneal_steps}
   val_chunk: ${schedule.val_chunk}
@@ -47,6 +50,7 @@ callbacks:
     _target_: ncsdf.callbacks.mesh_export.MeshExport
     resolution: ${schedule.mesh_resolution}
     every_n_steps: 0       # >0: also write meshes/step_XXXXXX.ply every k steps
+    evaluate: ${oc.select:eval,null}   # the eval group scores the final mesh; ~eval skips it
 
 trainer:
   accelerator: auto

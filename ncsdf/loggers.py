@@ -68,3 +68,24 @@ def finish_wandb_runs() -> None:
     wandb = sys.modules.get("wandb")
     if wandb is not None and getattr(wandb, "run", None) is not None:
         wandb.finish()
+
+
+def log_eval_metrics(loggers, payload: dict, step: int) -> None:
+    """The evaluation metrics as `eval/*` scalars on every logger; on wandb also in the run summary
+    and as a one-row table."""
+    from lightning.pytorch.loggers import WandbLogger
+
+    from ncsdf.eval.report import COLUMNS
+
+    keys = [k for k, _ in COLUMNS]
+    scalars = {f"eval/{k}": float(payload[k]) for k in keys}
+    for logger in loggers:
+        logger.log_metrics(scalars, step=step)
+        if isinstance(logger, WandbLogger):
+            import wandb
+
+            logger.experiment.summary.update({**scalars, "eval/protocol": payload["protocol"],
+                                              "eval/threshold": payload["threshold"]})
+            columns = ["run", "scene", "protocol", "threshold"] + keys
+            row = [payload.get("run"), payload.get("scene"), payload["protocol"], payload["threshold"]]
+            logger.experiment.log({"eval/table": wandb.Table(columns=columns, data=[row + [payload[k] for k in keys]])})

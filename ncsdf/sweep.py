@@ -10,9 +10,12 @@ from pathlib import Path
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
+from ncsdf.eval.report import COLUMNS as METRIC_COLUMNS
+from ncsdf.run_dir import MESH, METRICS, mesh_info_path
+
 log = logging.getLogger(__name__)
 
-COLUMNS = ("acc", "comp", "prec", "recall", "fscore", "chamfer", "normal_consistency")
+COLUMNS = tuple(key for key, _ in METRIC_COLUMNS)
 
 
 def _overrides(job: Path) -> list[str]:
@@ -29,9 +32,9 @@ def collect(sweep_dir: Path) -> list[dict]:
     rows = []
     for job in jobs:
         row = {"job": job.name, "overrides": " ".join(o for o in overrides[job] if o not in common)}
-        metrics_file = job / "metrics.json"
+        metrics_file = job / METRICS
         metrics = json.loads(metrics_file.read_text()) if metrics_file.is_file() else {}
-        info_file = job / "mesh.json"
+        info_file = mesh_info_path(job / MESH)
         info = json.loads(info_file.read_text()) if info_file.is_file() else {}
         row.update({k: metrics.get(k, "") for k in COLUMNS})
         row["train_seconds"] = info.get("train_seconds", "")

@@ -12,14 +12,14 @@ from hydra.utils import instantiate
 from lightning.pytorch.callbacks import LearningRateMonitor, ModelCheckpoint
 from omegaconf import DictConfig, OmegaConf
 
+from ncsdf import run_dir as rd
 from ncsdf.data.scene import SceneError
 from ncsdf.loggers import finish_wandb_runs
+from ncsdf.systems.ncsdf import IncompatibleConfigError
 from ncsdf.systems.neus import NonFiniteLossError
 from ncsdf.utils.numerics import flush_denormals
 
 log = logging.getLogger(__name__)
-
-FINISHED_MARKERS = ("mesh.ply", "metrics.json", "checkpoints")
 
 
 def resolve_run_dir(cfg: DictConfig) -> Path:
@@ -29,18 +29,6 @@ def resolve_run_dir(cfg: DictConfig) -> Path:
     if HydraConfig.initialized():
         return Path(HydraConfig.get().runtime.output_dir)
     return Path(cfg.run_dir)
-
-
-def refuse_to_overwrite(run_dir: Path, resuming: bool) -> None:
-    """A run never overwrites an earlier run's outputs."""
-    if resuming:
-        return
-    taken = [m for m in FINISHED_MARKERS if (run_dir / m).exists()]
-    if taken:
-        raise SceneError(
-            f"{run_dir}: already holds the outputs of an earlier run ({', '.join(taken)}); "
-            "choose another hydra.run.dir or resume with ckpt_path=<run>/checkpoints/last.ckpt"
-        )
 
 
 def build_loggers(cfg: DictConfig, run_dir: Path) -> list:
@@ -56,25 +44,19 @@ def build_loggers(cfg: DictConfig, run_dir: Path) -> list:
 
 
 def build_callbacks(cfg: DictConfig, run_dir: Path) -> list[L.Callback]:
-    """Config callbacks in order (MeshExport first), then checkpointing, then the evaluator."""
+    """The config's callbacks (MeshExport holds the run's evaluation), then checkpointing."""
     callbacks = [instantiate(spec) for spec in (cfg.callbacks or {}).values() if spec is not None]
     callbacks.append(
-        ModelCheckpoint(dirpath=str(run_dir / "checkpoints"), save_last=True, every_n_train_steps=cfg.schedule.checkpoint_every, save_top_k=0)
+        ModelCheckpoint(dirpath=str(run_dir / rd.CHECKPOINTS), save_last=True,
+                        every_n_train_steps=cfg.schedule.checkpoint_every, save_top_k=0)
     )
     callbacks.append(LearningRateMonitor(logging_interval="step"))
-    if cfg.get("eval") is not None:
-        callbacks.append(instantiate(cfg.eval))
     return callbacks
 
 
 def build(cfg: DictConfig, run_dir: Path) -> tuple[L.Trainer, L.LightningModule, L.LightningDataModule]:
     """Everything a fit needs, from config alone."""
-    datamodule = instantiate(
-        cfg.dataset,
-        sampler=instantiate(cfg.sampler),
-        rays_per_batch=cfg.schedule.rays_per_batch,
-        max_steps=cfg.schedule.max_steps,
-    )
+    datamodule = instantiate(cfg.dataset)
     system = instantiate(cfg.system)
     trainer = L.Trainer(
         default_root_dir=str(run_dir),
@@ -93,21 +75,21 @@ def run(cfg: DictConfig) -> float | None:
     """Train one config; returns the F-score when the evaluator wrote one (for sweepers)."""
     run_dir = resolve_run_dir(cfg)
     try:
-        refuse_to_overwrite(run_dir, resuming=cfg.ckpt_path is not None)
+        rd.refuse_to_overwrite(run_dir, resuming=cfg.ckpt_path is not None)
         run_dir.mkdir(parents=True, exist_ok=True)
-        (run_dir / "config_resolved.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
+        (run_dir / rd.CONFIG).write_text(OmegaConf.to_yaml(cfg, resolve=True))
         L.seed_everything(cfg.seed, workers=True)
         flush_denormals(bool(cfg.get("flush_denormals", True)))
         finish_wandb_runs()  # never log into a run left open by an earlier job of this process
         trainer, system, datamodule = build(cfg, run_dir)
         trainer.fit(system, datamodule=datamodule, ckpt_path=cfg.ckpt_path)
-    except (SceneError, NonFiniteLossError) as exc:
+    except (SceneError, NonFiniteLossError, IncompatibleConfigError) as exc:
         log.error("%s", exc)
         print(f"error: {exc}", file=sys.stderr)
         raise SystemExit(1) from None
     finally:
         finish_wandb_runs()
-    metrics = run_dir / "metrics.json"
+    metrics = run_dir / rd.METRICS
     if metrics.is_file():
         return float(json.loads(metrics.read_text()).get("fscore", float("nan")))
     return None

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
-import types
 
 import numpy as np
 import pytest
@@ -206,10 +206,11 @@ def test_texture_gate_without_texture_maps_is_one_clear_error():
         _stage2_system(texture_gate=0.2).normal_term(out, batch)
 
 
-def test_texture_gate_with_a_sampler_without_texture_fails_at_fit_start():
-    system = _stage2_system(texture_gate=0.2)
-    system._trainer = types.SimpleNamespace(datamodule=types.SimpleNamespace(sampler=object()))
-    with pytest.raises(ValueError, match="sampler=ips"):
-        system.on_fit_start()
-    system._trainer.datamodule.sampler = types.SimpleNamespace(texture_at=lambda index: index)
-    system.on_fit_start()  # an IPS-like sampler passes
+def test_texture_gate_with_a_sampler_without_texture_stops_the_run_with_one_message(tiny_cfg, capsys):
+    from ncsdf.train import run
+
+    cfg = tiny_cfg(["nc=on", "sampler=random", "~eval", "system.compensation.hidden_dim=16"])
+    with pytest.raises(SystemExit):
+        run(cfg)
+    assert "texture_gate needs per-pixel texture maps" in capsys.readouterr().err
+    assert not (Path(cfg.run_dir) / "checkpoints").exists()  # stopped at the first step

@@ -8,7 +8,7 @@ from omegaconf import OmegaConf
 
 from tests.conftest import CONF_DIR, compose_config
 
-GROUPS = sorted(p.name for p in CONF_DIR.iterdir() if p.is_dir() and p.name not in {"hydra", "experiment", "row"})
+GROUPS = sorted(p.name for p in CONF_DIR.iterdir() if p.is_dir() and p.name not in {"hydra", "experiment", "row", "nc_variant"})
 
 
 def group_options(group: str) -> list[str]:
@@ -62,9 +62,71 @@ def test_each_ablation_row_selects_its_three_designs(row):
     assert cfg.geometry._target_.split(".")[-1].lower().startswith(geometry)
     assert cfg.sampler._target_.endswith(sampler)
     assert cfg.system._target_.endswith(system)
-    assert ("stage_switch" in cfg.callbacks) == (system == "NCSDFSystem")
+    assert ("stage2_start" in cfg.system) == (system == "NCSDFSystem")
 
 
 def test_ablation_experiment_sweeps_the_six_rows():
     cfg = OmegaConf.load(CONF_DIR / "experiment" / "ablation.yaml")
     assert set(cfg.hydra.sweeper.params["+row"].split(",")) == set(ROWS)
+
+
+NC_VARIANTS = {  # variant: (texture_gate, max_angle_deg, inputs, compensation_lr)
+    "identity": (None, 0.0, ["position", "view", "normal", "feature"], 1e-3),
+    "paper": (None, 45.0, ["position", "view", "normal", "feature"], 1e-3),
+    "view_normal": (None, 45.0, ["view", "normal"], 1e-3),
+    "view": (None, 45.0, ["view"], 1e-3),
+    "slow_lr": (None, 45.0, ["position", "view", "normal", "feature"], 1e-4),
+    "gate": (0.2, 45.0, ["position", "view", "normal", "feature"], 1e-3),
+}
+
+
+def test_nc_investigation_sweeps_each_variant_on_both_priors():
+    cfg = OmegaConf.load(CONF_DIR / "experiment" / "nc_investigation.yaml")
+    params = cfg.hydra.sweeper.params
+    assert set(params["+nc_variant"].split(",")) == set(NC_VARIANTS) == set(group_options("nc_variant"))
+    assert set(params["dataset"].split(",")) == {"synthetic/room", "synthetic/room_unbiased"}
+
+
+@pytest.mark.parametrize("variant", sorted(NC_VARIANTS))
+def test_each_nc_variant_is_the_ours_row_with_one_change(variant):
+    cfg = compose_config(["+experiment=nc_investigation", f"+nc_variant={variant}"])
+    assert cfg.system._target_.endswith("NCSDFSystem") and cfg.geometry._target_.endswith("HybridGeometry")
+    gate, angle, inputs, lr = NC_VARIANTS[variant]
+    c = cfg.system.compensation
+    assert (cfg.system.texture_gate, c.max_angle_deg, list(c.inputs), cfg.system.compensation_lr) == (gate, angle, inputs, lr)
+
+
+# Settings whose value is the very choice of a config option (which scene, which protocol), not a default.
+PER_OPTION = {("ICLDataModule", "trajectory"), ("ScanNetDataModule", "scene_id"), ("EvalSettings", "protocol"),
+              ("EvalSettings", "points"), ("CSVLogger", "name"), ("TensorBoardLogger", "name")}
+
+
+def _targets(node, found):
+    """(class, {literal key: value}) of every `_target_` node below `node`."""
+    if isinstance(node, dict):
+        if "_target_" in node:
+            literals = {k: v for k, v in node.items() if not k.startswith("_") and not isinstance(v, dict)
+                        and not (isinstance(v, str) and "${" in v)}
+            found.append((node["_target_"], literals))
+        for value in node.values():
+            _targets(value, found)
+    return found
+
+
+def test_code_defaults_equal_the_yaml_values():
+    """One default per setting: where a YAML states a literal value, the class's default is the same."""
+    import importlib
+    import inspect
+
+    mismatches = []
+    for path in sorted(CONF_DIR.rglob("*.yaml")):
+        node = OmegaConf.to_container(OmegaConf.load(path), resolve=False)
+        for target, literals in _targets(node, []):
+            module, _, name = target.rpartition(".")
+            params = inspect.signature(getattr(importlib.import_module(module), name)).parameters
+            for key, value in literals.items():
+                default = params[key].default if key in params else inspect.Parameter.empty
+                default = list(default) if isinstance(default, tuple) else default
+                if default is not inspect.Parameter.empty and default != value and (name, key) not in PER_OPTION:
+                    mismatches.append(f"{path.relative_to(CONF_DIR)}: {name}.{key} = {value!r}, code default {default!r}")
+    assert not mismatches, "\n".join(mismatches)

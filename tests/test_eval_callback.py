@@ -1,9 +1,8 @@
-"""The Evaluate callback on a fake finished run, and the eval config group."""
+"""A run's evaluation (`Evaluate`, called by MeshExport with the final mesh) and the eval config group."""
 
 import json
 import logging
 from pathlib import Path
-from types import SimpleNamespace
 
 import hydra
 import numpy as np
@@ -11,8 +10,10 @@ import pytest
 import trimesh
 from omegaconf import OmegaConf
 
-from ncsdf.callbacks.evaluate import Evaluate
 from ncsdf.data.scene import Scene
+from ncsdf.eval.protocols import EvalSettings
+from ncsdf.eval.score import Evaluate
+from ncsdf.run_dir import write_mesh
 
 CONF = Path(__file__).resolve().parents[1] / "conf" / "eval"
 
@@ -43,19 +44,22 @@ def make_run(tmp_path, gt: bool = True):
                   np.eye(4, dtype=np.float32)[None], scale)
     run = tmp_path / "2026-01-01_run7"
     run.mkdir()
-    plane(1.02).export(run / "mesh.ply")
+    mesh = write_mesh(plane(1.02), run / "mesh.ply", {"step": 123})
     if gt:
         plane(1.0).export(tmp_path / "gt.ply")
         scene.gt_mesh_path = tmp_path / "gt.ply"
-    logger = RecordingLogger()
-    trainer = SimpleNamespace(is_global_zero=True, default_root_dir=str(run), datamodule=SimpleNamespace(scene=scene),
-                              loggers=[logger], global_step=123)
-    return trainer, logger, run
+    return scene, mesh, run
+
+
+def evaluate(protocol, points, scene, mesh, run, loggers=(), write_pictures=True, **settings):
+    evaluator = Evaluate(EvalSettings(protocol, 0.05, points, **settings), write_pictures=write_pictures, device="cpu")
+    return evaluator(mesh, scene, run, run / "mesh.ply", "cpu", loggers, 123)
 
 
 def test_writes_metrics_json_pictures_and_logs(tmp_path):
-    trainer, logger, run = make_run(tmp_path)
-    Evaluate("visibility", 0.05, "surface", num_surface_points=50000, device="cpu").on_fit_end(trainer, None)
+    scene, mesh, run = make_run(tmp_path)
+    logger = RecordingLogger()
+    evaluate("visibility", "surface", scene, mesh, run, [logger], num_surface_points=50000)
     m = json.loads((run / "metrics.json").read_text())
     assert m["run"] == "2026-01-01_run7" and m["scene"] == "room0" and m["protocol"] == "visibility"
     assert m["acc"] == pytest.approx(0.02, abs=2e-3) and m["fscore"] == 1.0
@@ -66,49 +70,61 @@ def test_writes_metrics_json_pictures_and_logs(tmp_path):
     assert step == 123 and metrics["eval/fscore"] == 1.0 and set(metrics) >= {"eval/acc", "eval/chamfer"}
 
 
-def test_rank_nonzero_and_missing_gt_do_nothing(tmp_path, caplog):
-    trainer, logger, run = make_run(tmp_path, gt=False)
+def test_missing_gt_does_nothing(tmp_path, caplog):
+    scene, mesh, run = make_run(tmp_path, gt=False)
+    logger = RecordingLogger()
     with caplog.at_level(logging.WARNING):
-        Evaluate("none", 0.05, "vertices").on_fit_end(trainer, None)
+        assert evaluate("none", "vertices", scene, mesh, run, [logger]) is None
     assert "no GT mesh" in caplog.text and not (run / "metrics.json").exists() and not logger.calls
-    trainer.is_global_zero = False
-    trainer.datamodule.scene.gt_mesh_path = run / "mesh.ply"
-    Evaluate("none", 0.05, "vertices").on_fit_end(trainer, None)
-    assert not (run / "metrics.json").exists()
+
+
+def test_scoring_in_memory_equals_scoring_the_written_file(tmp_path):
+    """MeshExport hands the mesh it wrote to the evaluation: the same numbers as reading mesh.ply back."""
+    from ncsdf.eval.io import load_mesh
+
+    scene, mesh, run = make_run(tmp_path)
+    wobbly = plane(1.02)
+    wobbly.vertices = wobbly.vertices + np.random.default_rng(0).normal(0, 1e-3, wobbly.vertices.shape) / 3.0
+    written = write_mesh(wobbly, run / "wobbly.ply", {"step": 1})
+    reread = load_mesh(run / "wobbly.ply")
+    assert np.array_equal(written.vertices, reread.vertices) and np.array_equal(written.faces, reread.faces)
+    a = evaluate("none", "vertices", scene, written, run, write_pictures=False)
+    b = evaluate("none", "vertices", scene, reread, run, write_pictures=False)
+    assert {k: a[k] for k in ("acc", "comp", "fscore")} == {k: b[k] for k in ("acc", "comp", "fscore")}
 
 
 def test_wandb_logger_gets_summary_and_table(tmp_path):
     from lightning.pytorch.loggers import WandbLogger
 
-    trainer, _, run = make_run(tmp_path)
+    scene, mesh, run = make_run(tmp_path)
     wb = WandbLogger(mode="disabled", save_dir=str(tmp_path))
-    trainer.loggers = [wb]
-    Evaluate("none", 0.05, "vertices", write_pictures=False).on_fit_end(trainer, None)
+    evaluate("none", "vertices", scene, mesh, run, [wb], write_pictures=False)
     assert wb.experiment.summary["eval/fscore"] == 1.0
 
 
 @pytest.mark.parametrize("name", ["none", "visibility", "monosdf"])
 def test_config_group_instantiates(name):
     cfg = OmegaConf.load(CONF / f"{name}.yaml")
-    cb = hydra.utils.instantiate(cfg)
-    assert isinstance(cb, Evaluate) and cb.protocol == name and cb.threshold == 0.05
+    evaluator = hydra.utils.instantiate(cfg)
+    s = evaluator.settings
+    assert isinstance(evaluator, Evaluate) and s.protocol == name and s.threshold == 0.05
     if name == "monosdf":
-        s = cb.settings
         assert (s.tsdf_voxel, s.tsdf_trunc, s.depth_trunc, s.near, s.frame_stride) == (0.01, 0.03, 5.0, 0.05, 10)
-        assert (s.width, s.height, s.cull_backfaces, cb.points) == (1296, 968, True, "vertices")
+        assert (s.width, s.height, s.cull_backfaces, s.point_set) == (1296, 968, True, "vertices")
 
 
 def test_empty_exported_mesh_is_recorded_not_raised(tmp_path, caplog):
-    trainer, logger, run = make_run(tmp_path)
-    trimesh.Trimesh(np.zeros((0, 3)), np.zeros((0, 3), int)).export(run / "mesh.ply")
+    scene, _, run = make_run(tmp_path)
+    logger = RecordingLogger()
+    empty = trimesh.Trimesh(np.zeros((0, 3)), np.zeros((0, 3), int))
     with caplog.at_level(logging.ERROR):
-        Evaluate("none", 0.05, "vertices").on_fit_end(trainer, None)
+        evaluate("none", "vertices", scene, empty, run, [logger])
     m = json.loads((run / "metrics.json").read_text())
     assert "mesh is empty" in m["error"] and m["run"] == run.name and not logger.calls
 
 
-def test_missing_exported_mesh_is_a_clear_error(tmp_path):
-    trainer, _, run = make_run(tmp_path)
-    (run / "mesh.ply").unlink()
-    with pytest.raises(ValueError, match="mesh.ply: no exported mesh"):
-        Evaluate("none", 0.05, "vertices").on_fit_end(trainer, None)
+def test_bad_settings_are_rejected_at_construction():
+    with pytest.raises(ValueError, match="unknown protocol"):
+        EvalSettings(protocol="chamfer")
+    with pytest.raises(ValueError, match="threshold must be positive"):
+        EvalSettings(threshold=0.0)

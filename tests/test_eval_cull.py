@@ -6,7 +6,7 @@ import trimesh
 from ncsdf.eval.cameras import EvalCameras
 from ncsdf.eval.cull import visible_mask
 from ncsdf.eval.protocols import EvalSettings, evaluate_meshes
-from ncsdf.eval.render import DepthRenderer
+from ncsdf.eval.rasterize import DepthRasterizer
 
 K = np.array([[40.0, 0, 31.5], [0, 40.0, 23.5], [0, 0, 1]])
 
@@ -27,7 +27,7 @@ def test_point_behind_wall_is_culled_and_point_in_view_is_kept():
         [0.0, 0.0, -1.0],  # behind the camera
         [0.0, 0.0, 0.01],  # closer than the near plane
     ])
-    keep = visible_mask(pts, DepthRenderer(wall(1.0)), cams, near=0.05, tolerance=0.02)[0]
+    keep = visible_mask(pts, DepthRasterizer(wall(1.0)), cams, near=0.05, tolerance=0.02)[0]
     np.testing.assert_array_equal(keep, [False, True, True, True, False, False, False])
 
 
@@ -36,7 +36,7 @@ def test_a_second_camera_rescues_an_occluded_point():
     c2w[1, :3, 3] = [0, 0, 3.0]
     c2w[1, :3, :3] = np.diag([1.0, -1.0, -1.0])  # looking back along -z
     cams = EvalCameras(K=K, c2w=c2w, width=64, height=48)
-    keep = visible_mask(np.array([[0.0, 0.0, 2.0]]), DepthRenderer(wall(1.0)), cams)[0]
+    keep = visible_mask(np.array([[0.0, 0.0, 2.0]]), DepthRasterizer(wall(1.0)), cams)[0]
     assert keep.tolist() == [True]
 
 
@@ -44,8 +44,7 @@ def test_visibility_protocol_ignores_unseen_geometry():
     # GT = a visible wall plus a hidden patch behind it; pred = the visible wall only.
     gt = trimesh.util.concatenate([wall(1.0), wall(1.5, 0.2)])
     cams = EvalCameras(K=K, c2w=np.eye(4)[None], width=64, height=48)
-    s = EvalSettings(num_surface_points=20000)
-    culled = evaluate_meshes(wall(1.0), gt, "visibility", cams, threshold=0.05, settings=s).metrics
-    plain = evaluate_meshes(wall(1.0), gt, "none", points="surface", threshold=0.05, settings=s).metrics
+    culled = evaluate_meshes(wall(1.0), gt, EvalSettings("visibility", 0.05, num_surface_points=20000), cams).metrics
+    plain = evaluate_meshes(wall(1.0), gt, EvalSettings("none", 0.05, "surface", num_surface_points=20000)).metrics
     assert culled["recall"] == 1.0 and culled["prec"] == 1.0
     assert plain["recall"] < 0.9  # the hidden patch (0.16 of 1.16 m^2) counts without culling

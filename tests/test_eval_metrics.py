@@ -6,7 +6,7 @@ import trimesh
 
 from ncsdf.eval.metrics import compute_metrics, pr_curve
 from ncsdf.eval.points import make_points, surface_points, voxel_downsample
-from ncsdf.eval.protocols import evaluate_meshes
+from ncsdf.eval.protocols import EvalSettings, evaluate_meshes
 
 
 def plane(x_len: float, y_len: float, spacing: float, z: float = 0.0) -> trimesh.Trimesh:
@@ -21,9 +21,8 @@ def plane(x_len: float, y_len: float, spacing: float, z: float = 0.0) -> trimesh
 @pytest.mark.parametrize("points", ["vertices", "surface"])
 def test_parallel_planes_3cm(points):
     pred, gt = plane(1, 1, 0.01, z=0.03), plane(1, 1, 0.01)
-    kw = dict(protocol="none", points=points)
-    at5 = evaluate_meshes(pred, gt, threshold=0.05, **kw).metrics
-    at2 = evaluate_meshes(pred, gt, threshold=0.02, **kw).metrics
+    at5 = evaluate_meshes(pred, gt, EvalSettings("none", 0.05, points)).metrics
+    at2 = evaluate_meshes(pred, gt, EvalSettings("none", 0.02, points)).metrics
     for k in ("prec", "recall", "fscore"):
         assert at5[k] == 1.0 and at2[k] == 0.0
     tol = 1e-9 if points == "vertices" else 1e-3  # random samples add a tiny lateral offset
@@ -37,7 +36,7 @@ def test_plane_against_half_of_it():
     L, thr = 10.0, 0.05
     gt = plane(L, 1.0, 0.02)
     pred = plane(L / 2, 1.0, 0.02)
-    m = evaluate_meshes(pred, gt, "none", points="vertices", threshold=thr).metrics
+    m = evaluate_meshes(pred, gt, EvalSettings("none", thr, "vertices")).metrics
     assert m["prec"] == 1.0
     assert m["acc"] == pytest.approx(0.0, abs=1e-9)
     gt_x = make_points(gt, "vertices").points[:, 0]
@@ -68,7 +67,7 @@ def test_surface_sampling_is_seeded_and_uniform():
 
 def test_pr_curve_matches_metrics():
     pred, gt = plane(1, 1, 0.02, z=0.03), plane(1, 1, 0.02)
-    r = evaluate_meshes(pred, gt, "none")
+    r = evaluate_meshes(pred, gt, EvalSettings("none"))
     curve = pr_curve(r.d_pred, r.d_gt, np.array([0.02, 0.05]))
     np.testing.assert_allclose(curve["fscore"], [0.0, 1.0])
 
@@ -79,3 +78,18 @@ def test_empty_point_set_is_an_error():
     empty = PointSet(np.zeros((0, 3)), np.zeros((0, 3)))
     with pytest.raises(ValueError, match="0 points"):
         compute_metrics(empty, empty)
+
+
+def test_vertex_point_set_refuses_a_coarse_mesh():
+    """Walls of two triangles each (the synthetic room's GT): vertices do not sample the surface."""
+    from ncsdf.eval.io import MeshEvalError
+
+    coarse = trimesh.creation.box(extents=(5.0, 4.0, 2.7))
+    fine = coarse
+    for _ in range(7):  # edges of ~4 cm
+        fine = fine.subdivide()
+    with pytest.raises(MeshEvalError, match="GT mesh: too coarse for the `vertices` point set"):
+        evaluate_meshes(fine, coarse, EvalSettings("none", 0.05, "vertices"))
+    m = evaluate_meshes(fine, fine, EvalSettings("none", 0.05, "vertices")).metrics
+    assert m["fscore"] == 1.0 and m["acc"] == 0.0
+    assert evaluate_meshes(coarse, coarse, EvalSettings("none", 0.05, "surface")).metrics["fscore"] == 1.0

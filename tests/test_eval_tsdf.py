@@ -88,11 +88,33 @@ def test_monosdf_protocol_on_the_room(tmp_path):
     write_scannet_layout(tmp_path, frames, K4)
     cams = load_scannet_cameras(tmp_path, stride=10, width=W, height=H)
     assert len(cams) == len(poses)
-    s = EvalSettings(tsdf_voxel=0.04, tsdf_trunc=0.12, width=W, height=H)
+    s = EvalSettings("monosdf", 0.05, tsdf_voxel=0.04, tsdf_trunc=0.12, width=W, height=H)
     shifted = room()
     shifted.vertices[:, 2] += 0.03  # a prediction 3 cm off in height
     gt = room(6)  # vertices every ~3 cm: the vertex point set needs a dense GT
-    r = evaluate_meshes(shifted, gt, "monosdf", cams, threshold=0.05, settings=s)
+    r = evaluate_meshes(shifted, gt, s, cams)
     assert r.metrics["prec"] > 0.97 and r.metrics["recall"] > 0.97
     assert 0.005 < r.metrics["acc"] < 0.03
     assert r.params["tsdf_voxel"] == 0.04 and r.params["points"] == "vertices"
+
+
+@pytest.mark.parametrize("shift, expected_dz", [(False, 0.0), (True, 0.025)])
+def test_half_pixel_shift_reproduces_monosdf_offset(shift, expected_dz):
+    """A wall tilted 45 degrees (camera-frame z = 2 + x): MonoSDF's half-pixel mismatch gives each pixel
+    the depth of the ray half a pixel to its right, which moves the fused wall by about 2 / fx = 2.5 cm
+    in z (fx = 40 px); consistent pixel centres give the wall back."""
+    v = np.array([[-1.5, -2, 0.5], [1.5, -2, 3.5], [1.5, 2, 3.5], [-1.5, 2, 0.5]], float)
+    wall = trimesh.Trimesh(v, [[0, 1, 2], [0, 2, 3]], process=False)
+    wall.fix_normals()
+    cams = EvalCameras(K=K, c2w=np.eye(4)[None], width=W, height=H)
+    fused = refuse_mesh(wall, cams, voxel_length=0.01, sdf_trunc=0.03, cull_backfaces=False, half_pixel_shift=shift)
+    x, z = fused.vertices[:, 0], fused.vertices[:, 2]
+    central = np.abs(x) < 0.3  # near the optical axis, where the offset is 2 / fx / (1 - x/z) ~ 2 / fx
+    dz = z[central] - (2.0 + x[central])
+    assert central.sum() > 100
+    assert np.median(dz) == pytest.approx(expected_dz, abs=0.006)
+
+
+def test_monosdf_settings_record_the_half_pixel_choice():
+    assert EvalSettings("monosdf").params("monosdf", "vertices")["half_pixel_shift"] is True
+    assert EvalSettings("monosdf", half_pixel_shift=False).params("monosdf", "vertices")["half_pixel_shift"] is False

@@ -85,7 +85,7 @@ def test_shapes_and_trainable_eikonal_gradient():
 
 def test_finite_difference_gradient_matches_autograd_on_a_smooth_field():
     torch.manual_seed(0)
-    geo = GridGeometry(min_resolution=8, max_resolution=32, feature_dim=4, hidden_dim=16, gradient="numerical", fd_anneal_steps=100)
+    geo = GridGeometry(min_resolution=8, max_resolution=32, feature_dim=4, hidden_dim=16, gradient="numerical", fd_anneal_fraction=1.0)
     with torch.no_grad():  # a smooth field, sampled on every level: sin of the corner positions
         grid = geo.encoding
         start = 0
@@ -95,7 +95,7 @@ def test_finite_difference_gradient_matches_autograd_on_a_smooth_field():
             grid.table[start:start + size] = torch.sin(1.5 * p @ torch.randn(3, 4))
             start += size
         geo.decoder.layers[0].weight.normal_(0, 0.3)
-    geo.update_step(100)
+    geo.set_progress(100, 100)
     assert geo.finite_difference.eps == pytest.approx(grid.cell_sizes()[-1])
     geo.finite_difference.eps = 1e-3  # compare away from the annealing: a small step
     x = torch.rand(256, 3) * 1.6 - 0.8
@@ -108,13 +108,13 @@ def test_finite_difference_gradient_matches_autograd_on_a_smooth_field():
 
 
 def test_finite_difference_step_shrinks_coarse_to_fine_and_trains():
-    geo = GridGeometry(min_resolution=4, max_resolution=16, feature_dim=4, hidden_dim=16, gradient="numerical", fd_anneal_steps=10)
+    geo = GridGeometry(min_resolution=4, max_resolution=16, feature_dim=4, hidden_dim=16, gradient="numerical", fd_anneal_fraction=0.5)
     cells = geo.encoding.cell_sizes()
-    geo.update_step(0)
+    geo.set_progress(0, 20)
     assert geo.finite_difference.eps == pytest.approx(cells[0])
-    geo.update_step(5)
+    geo.set_progress(5, 20)
     assert cells[-1] < geo.finite_difference.eps < cells[0]
-    geo.update_step(50)
+    geo.set_progress(50, 20)
     assert geo.finite_difference.eps == pytest.approx(cells[-1])
     with torch.no_grad():
         geo.decoder.layers[0].weight[:, 3:].normal_(0, 0.1)

@@ -27,7 +27,7 @@ def half_textured_scene(n: int = 3, h: int = 40, w: int = 60, masks: bool = Fals
 
 
 def make(scene: Scene, **kw) -> InformativePixelSampler:
-    args = dict(seed=0, max_steps=100, milestones=[0.0, 0.2, 0.6], ratio=[0.0, 0.0, 0.6], threshold=[0.1, 0.1, 0.5], cache_dir=None)
+    args = dict(seed=0, milestones=[0.0, 0.2, 0.6], ratio=[0.0, 0.0, 0.6], threshold=[0.1, 0.1, 0.5], cache_dir=None)
     args.update(kw)
     return InformativePixelSampler(scene, **args)
 
@@ -43,10 +43,10 @@ def test_texture_maps_are_in_unit_range_and_high_only_where_there_is_texture():
 
 def test_schedule_values_at_given_steps():
     s = make(half_textured_scene())
-    assert s.ratio(0) == 0.0 and s.ratio(20) == 0.0  # starts purely random
-    assert s.ratio(40) == pytest.approx(0.3) and s.ratio(60) == pytest.approx(0.6) and s.ratio(10_000) == pytest.approx(0.6)
-    assert s.threshold(0) == pytest.approx(0.1) and s.threshold(40) == pytest.approx(0.3) and s.threshold(99) == pytest.approx(0.5)
-    assert s.log_values(40) == {"ips_ratio": pytest.approx(0.3), "ips_threshold": pytest.approx(0.3)}
+    assert s.ratio(0, 100) == 0.0 and s.ratio(20, 100) == 0.0  # starts purely random
+    assert s.ratio(40, 100) == pytest.approx(0.3) and s.ratio(60, 100) == pytest.approx(0.6) and s.ratio(10_000, 100) == pytest.approx(0.6)
+    assert s.threshold(0, 100) == pytest.approx(0.1) and s.threshold(40, 100) == pytest.approx(0.3) and s.threshold(99, 100) == pytest.approx(0.5)
+    assert s.log_values(40, 100) == {"ips_ratio": pytest.approx(0.3), "ips_threshold": pytest.approx(0.3)}
     with pytest.raises(ValueError):
         PiecewiseLinear([0, 1], [0.0])
 
@@ -54,11 +54,11 @@ def test_schedule_values_at_given_steps():
 def test_share_from_the_high_texture_set_equals_r_within_sampling_error():
     scene = half_textured_scene()
     s = make(scene)
-    high = torch.from_numpy(s.texture.reshape(-1) >= s.threshold(80))
+    high = torch.from_numpy(s.texture.reshape(-1) >= s.threshold(80, 100))
     frac_high = float(high.float().mean())
     n, step = 20_000, 80
-    r = s.ratio(step)
-    idx = s.sample(n, step)
+    r = s.ratio(step, 100)
+    idx = s.sample(n, step, 100)
     assert idx.shape == (n,) and idx.dtype == torch.long and int(idx.min()) >= 0 and int(idx.max()) < s.num_pixels
     # The first r*N come from {texture >= l_i} only; the rest are uniform over all pixels.
     n_info = int(round(r * n))
@@ -72,7 +72,7 @@ def test_share_from_the_high_texture_set_equals_r_within_sampling_error():
 def test_step_zero_is_pure_random_sampling():
     s = make(half_textured_scene())
     high = torch.from_numpy(s.texture.reshape(-1) >= 0.1)
-    idx = s.sample(20_000, 0)
+    idx = s.sample(20_000, 0, 100)
     p = float(high.float().mean())
     assert abs(float(high[idx].float().mean()) - p) < 4 * np.sqrt(p * (1 - p) / 20_000)
 
@@ -81,14 +81,14 @@ def test_sampling_is_reproducible_from_the_seed():
     scene = half_textured_scene()
     a, b, c = make(scene, seed=3), make(scene, seed=3), make(scene, seed=4)
     for step in (0, 50, 90):
-        xa, xb, xc = a.sample(512, step), b.sample(512, step), c.sample(512, step)
+        xa, xb, xc = a.sample(512, step, 100), b.sample(512, step, 100), c.sample(512, step, 100)
         assert torch.equal(xa, xb) and not torch.equal(xa, xc)
 
 
 def test_masks_restrict_both_parts_of_the_batch():
     scene = half_textured_scene(masks=True)
     s = make(scene)
-    idx = s.sample(4000, 90)
+    idx = s.sample(4000, 90, 100)
     assert bool(torch.from_numpy(scene.masks.reshape(-1))[idx].all())
 
 
@@ -103,23 +103,31 @@ def test_texture_maps_are_cached_and_reused(tmp_path):
     assert len(list(tmp_path.glob("texture_*.npy"))) == 2
 
 
-def test_preview_image_and_png(tmp_path):
+def test_preview_image():
     s = make(half_textured_scene())
     img = s.preview(max_images=2)
     assert img.dtype == np.uint8 and img.shape == (2 * 40, 3 * 60, 3)
-    assert s.save_preview(tmp_path / "tex.png").is_file()
 
 
 def test_empty_informative_set_falls_back_to_uniform():
     s = make(half_textured_scene(), threshold=[2.0, 2.0, 2.0])
-    assert s.sample(100, 90).shape == (100,)
+    assert s.sample(100, 90, 100).shape == (100,)
 
 
 def test_texture_at_reads_the_texture_map_of_flat_pixel_indices():
     scene = half_textured_scene()
     sampler = make(scene)
-    index = sampler.sample(200, step=10**6)
+    index = sampler.sample(200, 10**6, 100)
     image, pixel = index // (scene.height * scene.width), index % (scene.height * scene.width)
     expected = sampler.texture[image.numpy(), (pixel // scene.width).numpy(), (pixel % scene.width).numpy()]
     assert np.allclose(sampler.texture_at(index).numpy(), expected)
     assert sampler.texture_at(index).max() > 0.5  # the textured half is drawn
+
+
+def test_a_sampler_without_texture_maps_says_so_through_the_base_hooks():
+    from ncsdf.data.samplers import RandomPixelSampler
+
+    s = RandomPixelSampler(half_textured_scene())
+    index = s.sample(64, 0, 100)
+    assert index.shape == (64,) and s.texture_at(index) is None and s.preview() is None
+    assert s.log_values(0, 100) == {}

@@ -2,7 +2,8 @@ import math
 
 import torch
 
-from ncsdf.systems.losses import color_loss, eikonal_loss, normal_loss, world_to_camera
+from ncsdf.render.rays import world_to_camera
+from ncsdf.systems.losses import color_loss, eikonal_loss, normal_loss
 from ncsdf.systems.neus import warmup_cosine
 
 

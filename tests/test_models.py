@@ -59,12 +59,12 @@ def test_color_net_and_variance():
 
 
 def test_variance_floor_rises_on_schedule_and_keeps_learned_values_above_it():
-    var = Variance(init_inv_s=20.0, min_inv_s=10.0, final_min_inv_s=110.0, floor_steps=100)
-    var.update_step(0)
+    var = Variance(init_inv_s=20.0, min_inv_s=10.0, final_min_inv_s=110.0, floor_fraction=0.5)
+    var.set_progress(0, 200)
     assert abs(var().item() - 20.0) < 1e-3  # learned value above the floor
-    var.update_step(50)
+    var.set_progress(50, 200)
     assert abs(var().item() - 60.0) < 1e-4  # floor (10 -> 110) halfway
-    var.update_step(500)
+    var.set_progress(500, 200)
     assert abs(var().item() - 110.0) < 1e-4
     with torch.no_grad():
         var.log_s.fill_(0.6)  # exp(6) ~ 403 > floor

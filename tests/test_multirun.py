@@ -14,7 +14,7 @@ def test_tiny_multirun_writes_jobs_and_summary(tmp_path):
     sweep_dir = tmp_path / "sweep"
     cmd = [
         sys.executable, "launch.py", "-m", "+row=mlp_baseline,ours", "dataset=analytic/tiny", "eval=none",
-        "schedule=smoke", "schedule.max_steps=4", "schedule.val_every=4", "stage2_start=2", "schedule.mesh_resolution=48",
+        "schedule=smoke", "schedule.max_steps=4", "schedule.val_every=4", "schedule.stage2_start=2", "schedule.mesh_resolution=48",
         "geometry.hidden_dim=64", "system.color.hidden_dim=16",
         "trainer.enable_progress_bar=false", f"hydra.sweep.dir={sweep_dir}", "hydra.sweep.subdir=${hydra.job.num}",
     ]

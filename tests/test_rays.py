@@ -2,7 +2,7 @@ import math
 
 import torch
 
-from ncsdf.render.rays import camera_rays, image_pixel_grid, near_far_from_box, pixel_directions_camera
+from ncsdf.render.rays import camera_rays, near_far_from_box, pixel_directions_camera
 
 
 def test_pixel_directions_match_hand_computed_pixels():
@@ -31,12 +31,6 @@ def test_camera_rays_rotate_into_world_and_start_at_centre():
     assert torch.allclose(o, c2w[:3, 3].expand(2, 3))
     assert torch.allclose(d[0], torch.tensor([1.0, 0.0, 0.0]), atol=1e-6)
     assert torch.allclose(d[1], torch.tensor([1.0, -1.0, 0.0]) / math.sqrt(2), atol=1e-6)
-
-
-def test_image_pixel_grid_is_row_major():
-    u, v = image_pixel_grid(2, 3)
-    assert u.tolist() == [0, 1, 2, 0, 1, 2]
-    assert v.tolist() == [0, 0, 0, 1, 1, 1]
 
 
 def test_near_far_from_box():

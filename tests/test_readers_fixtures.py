@@ -17,7 +17,7 @@ ROOM = AnalyticRoom()
 
 
 def pixel_dirs(K: np.ndarray, width: int, height: int) -> np.ndarray:
-    """Unit camera-frame ray directions of every pixel, row-major (design section 3)."""
+    """Unit camera-frame ray directions of every pixel, row-major (docs/conventions.md)."""
     v, u = np.meshgrid(np.arange(height, dtype=np.float64), np.arange(width, dtype=np.float64), indexing="ij")
     d = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u)], -1).reshape(-1, 3)
     return d / np.linalg.norm(d, axis=-1, keepdims=True)

@@ -24,7 +24,7 @@ def nc_cfg(tiny_cfg, extra):
 
 
 def test_switch_at_stage2_start_and_compensation_frozen_before(tiny_cfg):
-    cfg = nc_cfg(tiny_cfg, ["schedule.max_steps=12", "stage2_start=6", "schedule.checkpoint_every=4"])
+    cfg = nc_cfg(tiny_cfg, ["schedule.max_steps=12", "schedule.stage2_start=6", "schedule.checkpoint_every=4"])
     run(cfg)
     stages = stage_log(Path(cfg.run_dir))
     assert all(v == 1.0 for s, v in stages.items() if s < 5) and all(v == 2.0 for s, v in stages.items() if s >= 6)
@@ -36,11 +36,11 @@ def test_switch_at_stage2_start_and_compensation_frozen_before(tiny_cfg):
 
 
 def test_resume_from_stage1_switches_at_the_right_step(tiny_cfg, tmp_path):
-    first = nc_cfg(tiny_cfg, ["schedule.max_steps=4", "stage2_start=8", "schedule.checkpoint_every=4"])
+    first = nc_cfg(tiny_cfg, ["schedule.max_steps=4", "schedule.stage2_start=8", "schedule.checkpoint_every=4"])
     run(first)
     ckpt = Path(first.run_dir) / "checkpoints" / "last.ckpt"
     assert int(torch.load(ckpt, weights_only=False)["state_dict"]["stage"]) == 1
-    resumed = nc_cfg(tiny_cfg, ["schedule.max_steps=12", "stage2_start=8", f"ckpt_path={ckpt}", f"run_dir={tmp_path / 'resumed'}"])
+    resumed = nc_cfg(tiny_cfg, ["schedule.max_steps=12", "schedule.stage2_start=8", f"ckpt_path={ckpt}", f"run_dir={tmp_path / 'resumed'}"])
     run(resumed)
     stages = stage_log(Path(resumed.run_dir))
     assert stages and min(stages) >= 4
@@ -48,11 +48,11 @@ def test_resume_from_stage1_switches_at_the_right_step(tiny_cfg, tmp_path):
 
 
 def test_resume_in_stage2_stays_in_stage2(tiny_cfg, tmp_path):
-    first = nc_cfg(tiny_cfg, ["schedule.max_steps=6", "stage2_start=2", "schedule.checkpoint_every=6"])
+    first = nc_cfg(tiny_cfg, ["schedule.max_steps=6", "schedule.stage2_start=2", "schedule.checkpoint_every=6"])
     run(first)
     ckpt = Path(first.run_dir) / "checkpoints" / "last.ckpt"
     # resume with a later switch step: the checkpointed stage must win, not the new threshold
-    resumed = nc_cfg(tiny_cfg, ["schedule.max_steps=10", "stage2_start=100", f"ckpt_path={ckpt}", f"run_dir={tmp_path / 'r2'}"])
+    resumed = nc_cfg(tiny_cfg, ["schedule.max_steps=10", "schedule.stage2_start=100", f"ckpt_path={ckpt}", f"run_dir={tmp_path / 'r2'}"])
     run(resumed)
     stages = stage_log(Path(resumed.run_dir))
     assert stages and all(v == 2.0 for v in stages.values())

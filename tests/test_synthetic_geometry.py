@@ -11,7 +11,7 @@ from ncsdf.data.synthetic.layout import build_room
 from ncsdf.data.synthetic.materials import MaterialTable
 from ncsdf.data.synthetic.params import SyntheticParams
 from ncsdf.data.synthetic.primitives import Box, Cylinder, RoomShell, Sphere, frame_from_axis, rot_z
-from ncsdf.data.synthetic.render import pixel_dirs, render_view
+from ncsdf.data.synthetic.raycast import pixel_dirs, render_view
 
 TINY = SyntheticParams(width=32, height=24, n_views=6)
 

@@ -17,7 +17,7 @@ from ncsdf.data.synthetic.priors import (
     smooth_rotation_field,
     tilt_toward_camera,
 )
-from ncsdf.data.synthetic.render import render_view
+from ncsdf.data.synthetic.raycast import render_view
 
 PARAMS = SyntheticParams(width=64, height=48, n_views=12)
 

@@ -17,7 +17,7 @@ from ncsdf.data.synthetic.generate import room_scale_mat, world_to_normalized_po
 from ncsdf.data.synthetic.layout import build_room
 from ncsdf.data.synthetic.materials import MaterialTable
 from ncsdf.data.synthetic.priors import simulate_normal_prior
-from ncsdf.data.synthetic.render import pixel_dirs, render_view
+from ncsdf.data.synthetic.raycast import pixel_dirs, render_view
 
 TINY = SyntheticParams(width=32, height=24, n_views=4, preview_views=2)
 

@@ -1,11 +1,12 @@
 # @package _global_
-# Normal compensation (paper 3.2): NCSDFSystem + the StageSwitch callback (two-stage training).
+# Normal compensation (paper 3.2): NCSDFSystem, which switches itself to stage 2 at schedule.stage2_start.
 system:
   _target_: ncsdf.systems.ncsdf.NCSDFSystem
+  stage2_start: ${schedule.stage2_start}   # first step of stage 2 (two-stage training)
   compensation:
     _target_: ncsdf.models.compensation.NormalCompensation
     feature_dim: ${geometry.feature_dim}
-    hidden_dim: ${oc.select:schedule.compensation_hidden_dim,256}   # width: our choice (CPU schedules narrow it)
+    hidden_dim: ${size.compensation_hidden_dim}   # width: our choice (conf/size)
     num_layers: 4          # paper 4.1: f_n is an MLP with 4 hidden layers
     position_frequencies: 6
     view_frequencies: 4
@@ -14,7 +15,3 @@ system:
     detach_inputs: true    # f_n's gradients do not reach the geometry except through the rotated normal; our choice
   compensation_lr: ${schedule.lr}
   texture_gate: 0.2        # compensate only on textured pixels (needs sampler=ips); our addition, null = the paper
-callbacks:
-  stage_switch:
-    _target_: ncsdf.callbacks.stage_switch.StageSwitch
-    stage2_start: ${stage2_start}

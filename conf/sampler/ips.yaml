@@ -4,8 +4,7 @@ sampler:
   _target_: ncsdf.data.informative.InformativePixelSampler
   _partial_: true
   seed: ${seed}
-  max_steps: ${schedule.max_steps}
-  # Coarse to fine, knots at fractions of max_steps, linear in between (paper gives no values: our choice).
+  # Coarse to fine, knots at fractions of the run, linear in between (paper gives no values: our choice).
   milestones: [0.0, 0.25, 0.75]
   ratio: [0.0, 0.0, 0.3]       # r: share of a batch drawn from {texture >= l_i}; starts at 0 (pure random)
   threshold: [0.2, 0.2, 0.4]   # l_i on texture intensity in [0, 1]

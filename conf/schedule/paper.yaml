@@ -1,4 +1,6 @@
 # @package _global_
+defaults:
+  - override /size: paper   # the paper's network widths (size=cpu on the command line still wins)
 # Paper schedule (section 4.1): 1024 rays, lr 1e-3 with Adam; ~20k stage-1 + 60-80k stage-2 steps.
 schedule:
   stage2_start: 20000      # paper 4.1: ~20k steps in stage 1
@@ -15,8 +17,4 @@ schedule:
   checkpoint_every: 5000
   val_chunk: 4096
   final_min_inv_s: null   # rising floor of the NeuS sharpness tau (null: off)
-  inv_s_floor_steps: 0
   mesh_resolution: 512
-system:
-  color:
-    hidden_dim: 256

@@ -1,5 +1,5 @@
 # @package _global_
-# Quick CPU schedule: `python launch.py` on the synthetic room in about 10-11 minutes on 2 CPU cores (README "Default run").
+# Quick CPU schedule: `python launch.py` on the synthetic room in about 10 minutes on 2 CPU cores (docs/results.md).
 schedule:
   stage2_start: 300      # 25% of the run in stage 1 (paper: ~20k of 80k-100k steps)
   max_steps: 1200
@@ -15,12 +15,4 @@ schedule:
   checkpoint_every: 600
   val_chunk: 2048         # rays per validation chunk on CPU: 8192 is ~3x slower (cache-bound), 512 no faster
   final_min_inv_s: 200.0   # rising floor of the NeuS sharpness tau (null: off)
-  inv_s_floor_steps: ${schedule.max_steps}
   mesh_resolution: 160
-  compensation_hidden_dim: 64   # f_n width on CPU (nc=on)
-# CPU-sized networks (widths are our choice; the paper gives only layer counts).
-geometry:
-  hidden_dim: 128
-system:
-  color:
-    hidden_dim: 64

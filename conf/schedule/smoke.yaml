@@ -1,4 +1,6 @@
 # @package _global_
+defaults:
+  - override /size: tiny
 # Smoke test: a minute on a CPU, to check that the whole pipeline runs.
 schedule:
   stage2_start: 100      # half the run in stage 1
@@ -15,11 +17,4 @@ schedule:
   checkpoint_every: 100
   val_chunk: 2048         # rays per validation chunk on CPU: 8192 is ~3x slower (cache-bound), 512 no faster
   final_min_inv_s: null   # rising floor of the NeuS sharpness tau (null: off)
-  inv_s_floor_steps: 0
-  compensation_hidden_dim: 32
   mesh_resolution: 64
-geometry:
-  hidden_dim: 64
-system:
-  color:
-    hidden_dim: 32

@@ -1,1 +1,1 @@
-"""Lightning callbacks: StageSwitch, MeshExport, Evaluate, image logging."""
+"""Lightning callbacks: MeshExport (marching cubes, then the run's evaluation) and TexturePreview."""

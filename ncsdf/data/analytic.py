@@ -6,15 +6,11 @@ the room centre; the normalized frame scales the room into [-1, 1]^3.
 
 from __future__ import annotations
 
-import hashlib
-import json
-from dataclasses import asdict, dataclass
-from pathlib import Path
+from dataclasses import dataclass
 
 import numpy as np
 import trimesh
 
-from ncsdf.data.datamodule import SceneDataModule
 from ncsdf.data.scene import Scene
 
 
@@ -54,13 +50,17 @@ class AnalyticRoom:
         on_floor = (p[..., 2:3] < -h[2] + 1e-3)
         return np.where(on_box, box, np.where(on_floor, floor, walls))
 
-    def mesh(self) -> trimesh.Trimesh:
-        """Exact GT mesh: the room shell with faces inward (toward free space) plus the box."""
+    def mesh(self, max_edge: float = 0.04) -> trimesh.Trimesh:
+        """Exact GT mesh: the room shell with faces inward (toward free space) plus the box, subdivided
+        to edges of at most `max_edge` metres so that its vertices sample its surface (the `vertices`
+        point set of the evaluation refuses coarser meshes)."""
         shell = trimesh.creation.box(extents=2 * np.asarray(self.room_half))
         shell.invert()
         box = trimesh.creation.box(extents=2 * np.asarray(self.box_half))
         box.apply_translation(self.box_center)
-        return trimesh.util.concatenate([shell, box])
+        mesh = trimesh.util.concatenate([shell, box])
+        vertices, faces = trimesh.remesh.subdivide_to_size(mesh.vertices, mesh.faces, max_edge=max_edge, max_iter=20)
+        return trimesh.Trimesh(vertices, faces, process=False)
 
 
 def orbit_cameras(num_views: int, radius: float, height: float, seed: int) -> np.ndarray:
@@ -92,7 +92,7 @@ def sphere_trace(room: AnalyticRoom, origins: np.ndarray, dirs: np.ndarray, iter
 
 
 def render_analytic_scene(room: AnalyticRoom, num_views: int, width: int, height: int, seed: int) -> Scene:
-    """Images, exact camera-frame normals, cameras and scale_mat of the analytic room."""
+    """Images, exact camera-frame normals (the priors and the GT), GT z-depth, cameras and scale_mat."""
     fx = fy = 0.8 * width
     K = np.array([[fx, 0, (width - 1) / 2], [0, fy, (height - 1) / 2], [0, 0, 1.0]])
     c2w_world = orbit_cameras(num_views, radius=0.9, height=-0.1, seed=seed)
@@ -101,7 +101,7 @@ def render_analytic_scene(room: AnalyticRoom, num_views: int, width: int, height
     d_cam /= np.linalg.norm(d_cam, axis=-1, keepdims=True)
     light = np.array([0.3, 0.2, 0.93])
     light /= np.linalg.norm(light)
-    images, normals = [], []
+    images, normals, depths = [], [], []
     for c2w in c2w_world:
         dirs = d_cam @ c2w[:3, :3].T
         origins = np.broadcast_to(c2w[:3, 3], dirs.shape)
@@ -112,43 +112,19 @@ def render_analytic_scene(room: AnalyticRoom, num_views: int, width: int, height
         rgb = np.clip(room.albedo(hit) * shade[:, None], 0.0, 1.0)
         images.append(rgb.reshape(height, width, 3))
         normals.append((n_world @ c2w[:3, :3]).reshape(height, width, 3))
+        depths.append((t * d_cam[:, 2]).reshape(height, width))  # ray length -> distance along the axis
     scale = 1.05 * max(room.room_half)
     scale_mat = np.diag([scale, scale, scale, 1.0])
     c2w_norm = c2w_world.copy()
     c2w_norm[:, :3, 3] /= scale
+    normals = np.stack(normals).astype(np.float32)
     return Scene(
         name="analytic_room",
         images=np.stack(images).astype(np.float32),
-        normals=np.stack(normals).astype(np.float32),
+        normals=normals,
         K=np.repeat(K[None], num_views, axis=0).astype(np.float32),
         c2w=c2w_norm.astype(np.float32),
         scale_mat=scale_mat,
+        gt_normals=normals,
+        gt_depths=np.stack(depths).astype(np.float32),
     )
-
-
-class AnalyticRoomDataModule(SceneDataModule):
-    """The tiny analytic room; its GT mesh is cached so the evaluator can score runs on it."""
-
-    def __init__(
-        self,
-        num_views: int = 16,
-        width: int = 48,
-        height: int = 36,
-        seed: int = 0,
-        cache_dir: str = "~/.cache/ncsdf/analytic",
-        **base_kwargs,
-    ) -> None:
-        super().__init__(**base_kwargs)
-        self.num_views, self.width, self.height, self.seed = num_views, width, height, seed
-        self.cache_dir = Path(cache_dir).expanduser()
-        self.room = AnalyticRoom()
-
-    def load_scene(self) -> Scene:
-        scene = render_analytic_scene(self.room, self.num_views, self.width, self.height, self.seed)
-        key = hashlib.sha1(json.dumps(asdict(self.room), sort_keys=True).encode()).hexdigest()[:12]
-        gt = self.cache_dir / key / "gt_mesh.ply"
-        if not gt.is_file():
-            gt.parent.mkdir(parents=True, exist_ok=True)
-            self.room.mesh().export(gt)
-        scene.gt_mesh_path = gt
-        return scene

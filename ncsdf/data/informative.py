@@ -76,27 +76,26 @@ class PiecewiseLinear:
 class InformativePixelSampler(PixelSampler):
     """r * N pixels uniformly from {texture >= l_i}, (1 - r) * N uniformly from all (valid) pixels.
 
-    Schedule knots are fractions of `max_steps` (so one config serves every schedule length).
+    Schedule knots are fractions of the run length (so one config serves every schedule length).
     """
 
     def __init__(
         self,
         scene: Scene,
         seed: int = 0,
-        max_steps: int = 2000,
-        milestones: Sequence[float] = (0.0, 0.1, 0.5),
-        ratio: Sequence[float] = (0.0, 0.0, 0.5),
-        threshold: Sequence[float] = (0.2, 0.2, 0.5),
+        milestones: Sequence[float] = (0.0, 0.25, 0.75),
+        ratio: Sequence[float] = (0.0, 0.0, 0.3),
+        threshold: Sequence[float] = (0.2, 0.2, 0.4),
         canny_low: float = 50.0,
         canny_high: float = 150.0,
         blur_sigma: float = 2.0,
         cache_dir: str | None = "~/.cache/ncsdf/texture",
     ) -> None:
         super().__init__(scene, seed)
-        self.max_steps = max_steps
-        knots = [m * max_steps for m in milestones]
-        self.ratio_schedule = PiecewiseLinear(knots, ratio)
-        self.threshold_schedule = PiecewiseLinear(knots, threshold)
+        self.milestones = [float(m) for m in milestones]
+        PiecewiseLinear(self.milestones, ratio), PiecewiseLinear(self.milestones, threshold)  # validate now
+        self.ratio_values, self.threshold_values = list(ratio), list(threshold)
+        self._schedules: tuple[int, PiecewiseLinear, PiecewiseLinear] | None = None
         self.images = scene.images
         self.texture = cached_texture_maps(scene.images, canny_low, canny_high, blur_sigma, cache_dir).astype(np.float32)
         flat = self.texture.reshape(-1)
@@ -115,22 +114,30 @@ class InformativePixelSampler(PixelSampler):
         self._ranked = self._ranked.to(device)
         self._flat_texture = self._flat_texture.to(device)
 
+    def _schedule(self, total_steps: int) -> tuple[PiecewiseLinear, PiecewiseLinear]:
+        """(r, l_i) as functions of the step, knots at `milestones * total_steps`."""
+        if self._schedules is None or self._schedules[0] != total_steps:
+            knots = [m * total_steps for m in self.milestones]
+            self._schedules = (total_steps, PiecewiseLinear(knots, self.ratio_values),
+                               PiecewiseLinear(knots, self.threshold_values))
+        return self._schedules[1], self._schedules[2]
+
     def texture_at(self, index: torch.Tensor) -> torch.Tensor:
         """Texture intensity in [0, 1] of flat pixel indices (for texture-gated normal compensation)."""
         return self._flat_texture[index]
 
-    def ratio(self, step: int) -> float:
-        return min(max(self.ratio_schedule(step), 0.0), 1.0)
+    def ratio(self, step: int, total_steps: int) -> float:
+        return min(max(self._schedule(total_steps)[0](step), 0.0), 1.0)
 
-    def threshold(self, step: int) -> float:
-        return self.threshold_schedule(step)
+    def threshold(self, step: int, total_steps: int) -> float:
+        return self._schedule(total_steps)[1](step)
 
     def informative_count(self, threshold: float) -> int:
         """How many (valid) pixels have texture intensity >= threshold (threshold > 0)."""
         return int(np.searchsorted(-self._ranked_values, -threshold, side="right"))
 
-    def sample(self, n: int, step: int) -> torch.Tensor:
-        r, level = self.ratio(step), self.threshold(step)
+    def sample(self, n: int, step: int, total_steps: int) -> torch.Tensor:
+        r, level = self.ratio(step, total_steps), self.threshold(step, total_steps)
         n_info = int(round(r * n))
         count = self.informative_count(level) if level > 0 else 0
         if n_info == 0 or count == 0:
@@ -141,12 +148,12 @@ class InformativePixelSampler(PixelSampler):
         pick = torch.randint(0, count, (n_info,), device=self.device, generator=self._generator)
         return torch.cat([self._ranked[pick], self._uniform(n - n_info)])
 
-    def log_values(self, step: int) -> dict[str, float]:
-        return {"ips_ratio": self.ratio(step), "ips_threshold": self.threshold(step)}
+    def log_values(self, step: int, total_steps: int) -> dict[str, float]:
+        return {"ips_ratio": self.ratio(step, total_steps), "ips_threshold": self.threshold(step, total_steps)}
 
-    def preview(self, max_images: int = 4, step: int | None = None) -> np.ndarray:
-        """uint8 (rows*H, 3*W, 3): image | texture map | pixels >= l_i (at `step`, default the end)."""
-        level = self.threshold(self.max_steps if step is None else step)
+    def preview(self, max_images: int = 4, progress: float = 1.0) -> np.ndarray:
+        """uint8 (rows*H, 3*W, 3): image | texture map | pixels >= l_i at `progress` (default: the end)."""
+        level = PiecewiseLinear(self.milestones, self.threshold_values)(progress)
         idx = np.linspace(0, len(self.images) - 1, num=min(max_images, len(self.images))).round().astype(int)
         rows = []
         for i in idx:
@@ -156,9 +163,3 @@ class InformativePixelSampler(PixelSampler):
             rows.append(np.concatenate([self.images[i] * 255, heat, chosen], axis=1))
         return np.clip(np.concatenate(rows, axis=0), 0, 255).astype(np.uint8)
 
-    def save_preview(self, path: Path, max_images: int = 4) -> Path:
-        """Write `preview()` as a PNG; returns the path."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        cv2.imwrite(str(path), self.preview(max_images)[..., ::-1])
-        return path

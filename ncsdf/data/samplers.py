@@ -1,9 +1,10 @@
-"""Pixel samplers: which pixels form a training batch, given the global step (design section 4)."""
+"""Pixel samplers: which pixels form a training batch, given the step and the run length."""
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
 
+import numpy as np
 import torch
 
 from ncsdf.data.scene import Scene
@@ -41,16 +42,24 @@ class PixelSampler(ABC):
         return self._valid[pick]
 
     @abstractmethod
-    def sample(self, n: int, step: int) -> torch.Tensor:
-        """n flat pixel indices for the batch of global step `step`."""
+    def sample(self, n: int, step: int, total_steps: int) -> torch.Tensor:
+        """n flat pixel indices for the batch of step `step` of a `total_steps` run."""
 
-    def log_values(self, step: int) -> dict[str, float]:
-        """Scalars worth logging at this step (schedules)."""
+    def log_values(self, step: int, total_steps: int) -> dict[str, float]:
+        """Scalars worth logging at this step (schedules); none by default."""
         return {}
+
+    def texture_at(self, index: torch.Tensor) -> torch.Tensor | None:
+        """Texture intensity in [0, 1] of flat pixel indices, or None for a sampler without texture maps."""
+        return None
+
+    def preview(self, max_images: int = 4) -> np.ndarray | None:
+        """A uint8 RGB picture of what the sampler prefers, or None when there is nothing to show."""
+        return None
 
 
 class RandomPixelSampler(PixelSampler):
     """Uniform over all (valid) pixels of all images: the random sampling of NeuS / MonoSDF."""
 
-    def sample(self, n: int, step: int) -> torch.Tensor:
+    def sample(self, n: int, step: int, total_steps: int) -> torch.Tensor:
         return self._uniform(n)

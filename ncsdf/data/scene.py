@@ -1,4 +1,4 @@
-"""The in-memory scene every reader produces and every DataModule consumes (design section 4)."""
+"""The in-memory scene every reader produces and every DataModule consumes (frames and encodings: docs/conventions.md)."""
 
 from __future__ import annotations
 
@@ -24,6 +24,9 @@ class Scene:
     scale_mat: (4, 4) normalized -> metric world
     depths:    optional (N, H, W) monocular depth prior (unknown scale and shift)
     masks:     optional (N, H, W) bool, pixels to train on
+    gt_normals, gt_depths: optional exact per-pixel geometry, where the dataset knows it (synthetic
+               and analytic rooms): (N, H, W, 3) camera-frame unit normals and (N, H, W) metric
+               z-depth (0 where the ray hits nothing); used by benchmarks, never by training
     """
 
     name: str
@@ -34,6 +37,8 @@ class Scene:
     scale_mat: np.ndarray
     depths: np.ndarray | None = None
     masks: np.ndarray | None = None
+    gt_normals: np.ndarray | None = None
+    gt_depths: np.ndarray | None = None
     gt_mesh_path: Path | None = None
     eval_cameras_path: Path | None = None
     root: Path | None = None
@@ -78,6 +83,10 @@ class Scene:
             raise SceneError(f"{where}: depths must have shape {(n, h, w)}, got {self.depths.shape}")
         if self.masks is not None and self.masks.shape != (n, h, w):
             raise SceneError(f"{where}: masks must have shape {(n, h, w)}, got {self.masks.shape}")
+        if self.gt_normals is not None and self.gt_normals.shape != (n, h, w, 3):
+            raise SceneError(f"{where}: gt_normals must have shape {(n, h, w, 3)}, got {self.gt_normals.shape}")
+        if self.gt_depths is not None and self.gt_depths.shape != (n, h, w):
+            raise SceneError(f"{where}: gt_depths must have shape {(n, h, w)}, got {self.gt_depths.shape}")
         # One image at a time: whole-array temporaries would double the peak memory of a large scene.
         norm_lo, norm_hi = np.inf, -np.inf
         for image, normals in zip(self.images, self.normals):

@@ -10,8 +10,9 @@ from ncsdf.data.scene import SceneError
 from ncsdf.eval.cameras import load_cameras
 from ncsdf.eval.io import MeshEvalError, load_mesh
 from ncsdf.eval.points import POINT_SETS
-from ncsdf.eval.protocols import DEFAULT_POINTS, PROTOCOLS, EvalSettings, evaluate_meshes
-from ncsdf.eval.report import format_table, write_json
+from ncsdf.eval.protocols import DEFAULT_POINTS, PROTOCOLS, EvalSettings
+from ncsdf.eval.report import format_table
+from ncsdf.eval.score import score_mesh_against
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -37,33 +38,23 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    settings = EvalSettings(voxel_size=args.voxel_size, num_surface_points=args.num_points, seed=args.seed,
-                            depth_tolerance=args.depth_tolerance, device=args.device)
     try:
+        settings = EvalSettings(protocol=args.protocol, threshold=args.threshold, points=args.points,
+                                voxel_size=args.voxel_size, num_surface_points=args.num_points, seed=args.seed,
+                                depth_tolerance=args.depth_tolerance, device=args.device)
         if args.protocol != "none" and args.scene is None:
             raise MeshEvalError(f"--protocol {args.protocol} needs --scene DIR (the evaluation cameras)")
-        points = args.points or DEFAULT_POINTS[args.protocol]
-        need_faces = points == "surface" or args.protocol != "none"
-        pred = load_mesh(args.pred, need_faces)
-        gt = load_mesh(args.gt, need_faces and args.protocol != "monosdf")
+        pred = load_mesh(args.pred, settings.pred_needs_faces())
         cameras = None
         if args.protocol != "none":
             cameras = load_cameras(args.scene, args.protocol, settings.frame_stride, settings.width, settings.height)
-        result = evaluate_meshes(pred, gt, args.protocol, cameras, points, args.threshold, settings,
-                                 vertex_masks=args.vis is not None)
+        identity = {"pred": str(args.pred), "gt": str(args.gt), "scene": str(args.scene) if args.scene else None}
+        payload = score_mesh_against(pred, args.gt, cameras, settings, identity, out_dir=args.vis,
+                                     json_path=args.json, write_pictures=args.vis is not None, label=args.pred.name)
     except (MeshEvalError, SceneError, ValueError) as exc:
         print(f"ncsdf-eval: error: {exc}", file=sys.stderr)
         return 2
-    print(format_table(result.metrics, args.pred.name))
-    payload = {**result.to_json(), "pred": str(args.pred), "gt": str(args.gt),
-               "scene": str(args.scene) if args.scene else None,
-               "num_cameras": len(cameras) if cameras is not None else 0}
-    if args.vis is not None:
-        from ncsdf.eval.visualize import write_pictures
-
-        payload["pictures"] = write_pictures(result, args.vis)
-    if args.json is not None:
-        write_json(payload, args.json)
+    print(format_table(payload, args.pred.name))
     return 0
 
 

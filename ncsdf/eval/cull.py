@@ -6,7 +6,7 @@ import numpy as np
 import torch
 
 from ncsdf.eval.cameras import EvalCameras
-from ncsdf.eval.render import DepthRenderer
+from ncsdf.eval.rasterize import DepthRasterizer
 
 
 def visible_in_view(points: np.ndarray, depth: np.ndarray, K: np.ndarray, c2w: np.ndarray, near: float,
@@ -29,16 +29,16 @@ def visible_in_view(points: np.ndarray, depth: np.ndarray, K: np.ndarray, c2w: n
     return out
 
 
-def visible_mask(points: np.ndarray, renderer: DepthRenderer, cameras: EvalCameras, near: float = 0.05,
+def visible_mask(points: np.ndarray, rasterizer: DepthRasterizer, cameras: EvalCameras, near: float = 0.05,
                  tolerance: float = 0.02, cull_backfaces: bool = False,
                  extra_points: list[np.ndarray] | None = None) -> list[np.ndarray]:
-    """Visibility of `points` (and of each array in `extra_points`) against the renderer's mesh,
+    """Visibility of `points` (and of each array in `extra_points`) against the rasterizer's mesh,
     seen from any camera; each view's depth is rendered once and shared by all point arrays."""
     sets = [np.asarray(points, dtype=np.float64)] + [np.asarray(p, dtype=np.float64) for p in (extra_points or [])]
     masks = [np.zeros(len(p), dtype=bool) for p in sets]
     with torch.no_grad():
         for K, c2w in zip(cameras.K, cameras.c2w):
-            depth = renderer.render(K, c2w, cameras.width, cameras.height, near, cull_backfaces)
+            depth = rasterizer.depth(K, c2w, cameras.width, cameras.height, near, cull_backfaces)
             for p, m in zip(sets, masks):
                 todo = ~m
                 if todo.any():

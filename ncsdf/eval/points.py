@@ -89,6 +89,29 @@ def surface_points(mesh: trimesh.Trimesh, count: int = 200_000, seed: int = 0) -
     return PointSet(pts, _unit(cross[face]))
 
 
+# A `vertices` point set stands for the surface only where the mesh's edges are short: faces longer than
+# COARSE_EDGE_VOXELS voxels holding more than COARSE_AREA_SHARE of the area make it meaningless.
+COARSE_EDGE_VOXELS = 10.0
+COARSE_AREA_SHARE = 0.1
+
+
+def check_vertex_sampling(mesh: trimesh.Trimesh, where: str, voxel_size: float) -> None:
+    """Refuse a vertex point set on a coarsely tessellated mesh (e.g. walls of two triangles each),
+    whose vertices do not sample its surface; the message names the mesh and the way out."""
+    if len(mesh.faces) == 0:
+        return  # a point cloud: its points are the samples
+    longest = mesh.edges_unique_length[mesh.faces_unique_edges].max(axis=1)
+    limit = COARSE_EDGE_VOXELS * voxel_size
+    area = mesh.area_faces
+    share = float(area[longest > limit].sum() / max(area.sum(), 1e-12))
+    if share > COARSE_AREA_SHARE:
+        raise MeshEvalError(
+            f"{where}: too coarse for the `vertices` point set ({share:.0%} of its area is in faces with edges "
+            f"over {limit:.2f} m, up to {longest.max():.2f} m), so its vertices do not sample its surface; "
+            "use points=surface (eval=visibility) or a mesh subdivided to edges near the voxel size"
+        )
+
+
 def make_points(mesh: trimesh.Trimesh, kind: str, voxel_size: float = 0.02, count: int = 200_000,
                 seed: int = 0) -> PointSet:
     """The named point set of a mesh: `vertices` or `surface`."""

@@ -12,9 +12,9 @@ from ncsdf.eval.cameras import EvalCameras
 from ncsdf.eval.cull import visible_mask
 from ncsdf.eval.io import MeshEvalError, check_mesh
 from ncsdf.eval.metrics import compute_metrics, nearest
-from ncsdf.eval.points import POINT_SETS, PointSet, make_points
+from ncsdf.eval.points import POINT_SETS, PointSet, check_vertex_sampling, make_points
 from ncsdf.eval.refuse import refuse_mesh
-from ncsdf.eval.render import DepthRenderer
+from ncsdf.eval.rasterize import DepthRasterizer
 
 PROTOCOLS = ("none", "monosdf", "visibility")
 DEFAULT_POINTS = {"none": "vertices", "monosdf": "vertices", "visibility": "surface"}
@@ -22,8 +22,13 @@ DEFAULT_POINTS = {"none": "vertices", "monosdf": "vertices", "visibility": "surf
 
 @dataclass
 class EvalSettings:
-    """Every protocol parameter, with the issue's / the papers' defaults."""
+    """The protocol, its point set and threshold, and every protocol parameter (the papers' defaults).
 
+    `points: None` means the protocol's own point set (`DEFAULT_POINTS`)."""
+
+    protocol: str = "none"
+    threshold: float = 0.05
+    points: str | None = None
     voxel_size: float = 0.02  # `vertices` down-sampling
     num_surface_points: int = 200_000  # `surface` sample count
     seed: int = 0
@@ -35,9 +40,30 @@ class EvalSettings:
     tsdf_trunc: float = 0.03
     depth_trunc: float = 5.0
     cull_backfaces: bool = True  # monosdf renders only faces that face the camera
+    half_pixel_shift: bool = True  # monosdf: render pixel (u, v) at (u+0.5, v+0.5), fuse at (u, v), as MonoSDF's script
     depth_tolerance: float = 0.02  # visibility: how far behind the rendered depth still counts as seen
     visibility_cull_backfaces: bool = False  # visibility: render both sides (any method's winding)
     device: str = "cpu"
+
+    def __post_init__(self) -> None:
+        if self.protocol not in PROTOCOLS:
+            raise ValueError(f"unknown protocol {self.protocol!r}; expected one of {PROTOCOLS}")
+        if self.points is not None and self.points not in POINT_SETS:
+            raise ValueError(f"unknown point set {self.points!r}; expected one of {POINT_SETS}")
+        if not self.threshold > 0:
+            raise ValueError(f"threshold must be positive, got {self.threshold}")
+
+    @property
+    def point_set(self) -> str:
+        return self.points or DEFAULT_POINTS[self.protocol]
+
+    def gt_needs_faces(self) -> bool:
+        """Surface samples and visibility culling need triangles; vertex sets do not."""
+        return self.point_set == "surface" or self.protocol == "visibility"
+
+    def pred_needs_faces(self) -> bool:
+        """As the GT, and monosdf re-fuses the prediction from its rendered depth."""
+        return self.gt_needs_faces() or self.protocol == "monosdf"
 
     def params(self, protocol: str, points: str) -> dict:
         """The parameters that define `protocol` with `points`, for metrics.json."""
@@ -47,7 +73,7 @@ class EvalSettings:
         if protocol == "monosdf":
             p.update(frame_stride=self.frame_stride, width=self.width, height=self.height, near=self.near,
                      tsdf_voxel=self.tsdf_voxel, tsdf_trunc=self.tsdf_trunc, depth_trunc=self.depth_trunc,
-                     cull_backfaces=self.cull_backfaces)
+                     cull_backfaces=self.cull_backfaces, half_pixel_shift=self.half_pixel_shift)
         elif protocol == "visibility":
             p.update(near=self.near, depth_tolerance=self.depth_tolerance,
                      cull_backfaces=self.visibility_cull_backfaces)
@@ -81,44 +107,38 @@ class EvalResult:
 
 
 def _visible(mesh: trimesh.Trimesh, pts: PointSet, cameras: EvalCameras, s: EvalSettings, with_vertices: bool):
-    renderer = DepthRenderer(mesh, s.device)
+    rasterizer = DepthRasterizer(mesh, s.device)
     extra = [np.asarray(mesh.vertices)] if with_vertices else None
-    masks = visible_mask(pts.points, renderer, cameras, s.near, s.depth_tolerance,
+    masks = visible_mask(pts.points, rasterizer, cameras, s.near, s.depth_tolerance,
                          s.visibility_cull_backfaces, extra)
     return pts.subset(masks[0]), (masks[1] if with_vertices else None)
 
 
-def evaluate_meshes(pred: trimesh.Trimesh, gt: trimesh.Trimesh, protocol: str = "none",
-                    cameras: EvalCameras | None = None, points: str | None = None, threshold: float = 0.05,
-                    settings: EvalSettings | None = None, vertex_masks: bool = False) -> EvalResult:
-    """Run `protocol` on two metric-world meshes and compute the metrics.
+def evaluate_meshes(pred: trimesh.Trimesh, gt: trimesh.Trimesh, settings: EvalSettings | None = None,
+                    cameras: EvalCameras | None = None, vertex_masks: bool = False) -> EvalResult:
+    """Run `settings.protocol` on two metric-world meshes and compute the metrics.
 
-    `points` defaults to the protocol's own point set (vertices for none/monosdf, surface for
-    visibility). `vertex_masks` also computes per-vertex visibility (for coloured meshes).
+    `vertex_masks` also computes per-vertex visibility (for coloured meshes).
     """
     s = settings or EvalSettings()
-    if protocol not in PROTOCOLS:
-        raise ValueError(f"unknown protocol {protocol!r}; expected one of {PROTOCOLS}")
-    points = points or DEFAULT_POINTS[protocol]
-    if points not in POINT_SETS:
-        raise ValueError(f"unknown point set {points!r}; expected one of {POINT_SETS}")
-    if not threshold > 0:
-        raise ValueError(f"threshold must be positive, got {threshold}")
+    protocol, points, threshold = s.protocol, s.point_set, s.threshold
     if protocol != "none" and cameras is None:
         raise MeshEvalError(f"protocol {protocol!r} needs evaluation cameras (a scene folder)")
     timings, t0 = {}, time.perf_counter()
     pred_keep = gt_keep = None
     if protocol == "monosdf":
         pred = refuse_mesh(pred, cameras, s.near, s.tsdf_voxel, s.tsdf_trunc, s.depth_trunc, s.cull_backfaces,
-                           s.device)
+                           s.device, s.half_pixel_shift)
         if len(pred.vertices) == 0:
             raise MeshEvalError("monosdf protocol: the re-fused prediction is empty (no surface seen by any "
                                 "evaluation camera within the depth cut-off)")
         timings["refuse"] = time.perf_counter() - t0
     t1 = time.perf_counter()
-    need_faces = points == "surface" or protocol == "visibility"
-    check_mesh(pred, "predicted mesh", need_faces)
-    check_mesh(gt, "GT mesh", need_faces)
+    check_mesh(pred, "predicted mesh", s.gt_needs_faces())
+    check_mesh(gt, "GT mesh", s.gt_needs_faces())
+    if points == "vertices":
+        check_vertex_sampling(pred, "predicted mesh", s.voxel_size)
+        check_vertex_sampling(gt, "GT mesh", s.voxel_size)
     pred_pts = make_points(pred, points, s.voxel_size, s.num_surface_points, s.seed)
     gt_pts = make_points(gt, points, s.voxel_size, s.num_surface_points, s.seed + 1)
     timings["points"] = time.perf_counter() - t1

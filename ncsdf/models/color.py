@@ -6,17 +6,7 @@ import torch
 from torch import nn
 
 from ncsdf.models.encoding import FrequencyEncoding
-
-
-def make_mlp(in_dim: int, hidden_dim: int, num_layers: int, out_dim: int, activation: type[nn.Module] = nn.ReLU) -> nn.Sequential:
-    """A plain MLP with `num_layers` hidden layers."""
-    layers: list[nn.Module] = []
-    dim = in_dim
-    for _ in range(num_layers):
-        layers += [nn.Linear(dim, hidden_dim), activation()]
-        dim = hidden_dim
-    layers.append(nn.Linear(dim, out_dim))
-    return nn.Sequential(*layers)
+from ncsdf.models.mlp import make_mlp
 
 
 class ColorNet(nn.Module):

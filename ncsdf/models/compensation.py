@@ -7,7 +7,7 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
-from ncsdf.models.color import make_mlp
+from ncsdf.models.mlp import make_mlp
 from ncsdf.models.encoding import FrequencyEncoding
 
 

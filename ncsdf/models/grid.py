@@ -12,19 +12,22 @@ import math
 
 import torch
 
-from ncsdf.models.geometry import SDFMLP, Geometry
+from ncsdf.models.geometry import Geometry
+from ncsdf.models.mlp import SDFMLP
 from ncsdf.models.grid_encoding import MultiResGrid
 
 
 class FiniteDifferenceGradient:
-    """Central differences of an SDF with a step annealed geometrically from `start` to `end`."""
+    """Central differences of an SDF with a step annealed geometrically from `start` to `end` over the
+    first `anneal_fraction` of the run."""
 
-    def __init__(self, start: float, end: float, anneal_steps: int) -> None:
-        self.start, self.end, self.anneal_steps = start, end, anneal_steps
+    def __init__(self, start: float, end: float, anneal_fraction: float) -> None:
+        self.start, self.end, self.anneal_fraction = start, end, anneal_fraction
         self.eps = start
 
-    def update_step(self, step: int) -> None:
-        t = 1.0 if self.anneal_steps <= 0 else min(max(step / self.anneal_steps, 0.0), 1.0)
+    def set_progress(self, step: int, total_steps: int) -> None:
+        anneal_steps = self.anneal_fraction * total_steps
+        t = 1.0 if anneal_steps <= 0 else min(max(step / anneal_steps, 0.0), 1.0)
         self.eps = math.exp(math.log(self.start) + t * (math.log(self.end) - math.log(self.start)))
 
     def __call__(self, forward, x: torch.Tensor, create_graph: bool):
@@ -50,7 +53,7 @@ class GridGeometry(Geometry):
         features_per_level: int = 4,
         min_resolution: int = 16,
         max_resolution: int = 128,
-        log2_hashmap_size: int = 19,
+        log2_hashmap_size: int = 17,
         feature_dim: int = 64,
         hidden_dim: int = 128,
         decoder_layers: int = 2,
@@ -59,7 +62,7 @@ class GridGeometry(Geometry):
         softplus_beta: float = 100.0,
         weight_norm: bool = False,
         gradient: str = "analytic",
-        fd_anneal_steps: int = 1000,
+        fd_anneal_fraction: float = 1.0,
         grid_lr_factor: float = 10.0,
         bound: float = 1.0,
     ) -> None:
@@ -83,7 +86,7 @@ class GridGeometry(Geometry):
         )
         cells = self.encoding.cell_sizes()
         self.finite_difference = (
-            FiniteDifferenceGradient(cells[0], cells[-1], fd_anneal_steps) if gradient == "numerical" else None
+            FiniteDifferenceGradient(cells[0], cells[-1], fd_anneal_fraction) if gradient == "numerical" else None
         )
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -95,9 +98,9 @@ class GridGeometry(Geometry):
             return super().sdf_and_gradient(x, create_graph)
         return self.finite_difference(self.forward, x, create_graph)
 
-    def update_step(self, step: int) -> None:
+    def set_progress(self, step: int, total_steps: int) -> None:
         if self.finite_difference is not None:
-            self.finite_difference.update_step(step)
+            self.finite_difference.set_progress(step, total_steps)
 
     def parameter_groups(self, lr: float) -> list[dict]:
         """Grids at `grid_lr_factor * lr`, the decoder at lr."""

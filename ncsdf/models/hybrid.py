@@ -9,22 +9,14 @@ keep the geometric initialisation through the fusion decoder).
 
 from __future__ import annotations
 
+from functools import partial
+
 import torch
 from torch import nn
 
 from ncsdf.models.geometry import Geometry, MLPGeometry
 from ncsdf.models.grid_encoding import MultiResGrid
-
-
-def softplus_mlp(in_dim: int, hidden_dim: int, num_layers: int, out_dim: int, beta: float) -> nn.Sequential:
-    """Plain MLP with Softplus (smooth second derivatives for the eikonal loss)."""
-    layers: list[nn.Module] = []
-    dim = in_dim
-    for _ in range(num_layers):
-        layers += [nn.Linear(dim, hidden_dim), nn.Softplus(beta=beta)]
-        dim = hidden_dim
-    layers.append(nn.Linear(dim, out_dim))
-    return nn.Sequential(*layers)
+from ncsdf.models.mlp import make_mlp
 
 
 class HybridGeometry(Geometry):
@@ -43,7 +35,7 @@ class HybridGeometry(Geometry):
         num_levels: int = 8,
         features_per_level: int = 4,
         min_resolution: int = 16,
-        max_resolution: int = 256,
+        max_resolution: int = 128,
         log2_hashmap_size: int = 17,
         decoder_hidden_dim: int = 64,
         decoder_layers: int = 4,
@@ -66,7 +58,9 @@ class HybridGeometry(Geometry):
             softplus_beta=softplus_beta,
         )
         self.grid = MultiResGrid(num_levels, features_per_level, min_resolution, max_resolution, log2_hashmap_size, bound)
-        self.decoder = softplus_mlp(1 + smooth_dim + self.grid.out_dim, decoder_hidden_dim, decoder_layers, 1 + feature_dim, softplus_beta)
+        # Softplus: smooth second derivatives for the eikonal loss.
+        self.decoder = make_mlp(1 + smooth_dim + self.grid.out_dim, decoder_hidden_dim, decoder_layers, 1 + feature_dim,
+                                activation=partial(nn.Softplus, beta=softplus_beta))
         with torch.no_grad():
             last = self.decoder[-1]
             last.weight[0].zero_()

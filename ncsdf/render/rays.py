@@ -1,4 +1,4 @@
-"""Rays from pinhole cameras (design section 3) and their entry/exit of the [-1, 1]^3 box."""
+"""Rays from pinhole cameras and their entry/exit of the [-1, 1]^3 box; camera conventions in docs/conventions.md."""
 
 from __future__ import annotations
 
@@ -25,16 +25,6 @@ def camera_rays(u: torch.Tensor, v: torch.Tensor, K: torch.Tensor, c2w: torch.Te
     return c2w[..., :3, 3].expand_as(d_world), d_world
 
 
-def image_pixel_grid(height: int, width: int, device: torch.device | None = None) -> tuple[torch.Tensor, torch.Tensor]:
-    """Row-major pixel coordinates (u, v) of a whole image, each (H*W,)."""
-    v, u = torch.meshgrid(
-        torch.arange(height, dtype=torch.float32, device=device),
-        torch.arange(width, dtype=torch.float32, device=device),
-        indexing="ij",
-    )
-    return u.reshape(-1), v.reshape(-1)
-
-
 def near_far_from_box(rays_o: torch.Tensor, rays_d: torch.Tensor, bound: float = 1.0, min_near: float = 0.0) -> tuple[torch.Tensor, torch.Tensor]:
     """Slab test against [-bound, bound]^3: (near, far), each (R, 1). Near is clamped at min_near.
 
@@ -48,3 +38,8 @@ def near_far_from_box(rays_o: torch.Tensor, rays_d: torch.Tensor, bound: float =
     near = t_near.clamp_min(min_near)
     far = torch.maximum(t_far, near)
     return near, far
+
+
+def world_to_camera(vectors: torch.Tensor, rotation_c2w: torch.Tensor) -> torch.Tensor:
+    """R_c2w^T v for per-ray rotations (R, 3, 3) and vectors (R, 3)."""
+    return (rotation_c2w.transpose(-1, -2) @ vectors[..., None])[..., 0]

@@ -28,6 +28,6 @@ def eikonal_loss(gradients: torch.Tensor) -> torch.Tensor:
     return ((gradients.norm(dim=-1) - 1.0) ** 2).mean()
 
 
-def world_to_camera(vectors: torch.Tensor, rotation_c2w: torch.Tensor) -> torch.Tensor:
-    """R_c2w^T v for per-ray rotations (R, 3, 3) and vectors (R, 3)."""
-    return (rotation_c2w.transpose(-1, -2) @ vectors[..., None])[..., 0]
+def angle_deg(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Angle in degrees between unit vectors a and b (..., 3), per vector."""
+    return torch.rad2deg(torch.acos((a * b).sum(-1).clamp(-1.0, 1.0)))

@@ -1,34 +1,49 @@
 """NCSDFSystem: NeuSSystem plus view-dependent normal compensation and two-stage training (paper 3.2).
 
-Stage 1 is exactly NeuS training. In stage 2 (switched by the StageSwitch callback) f_n is trained
-jointly and the normal loss compares the rendered compensated normal N_comp with the prior.
+Stage 1 is exactly NeuS training. From step `stage2_start` on (stage 2), f_n is trained jointly and
+the normal loss compares the rendered compensated normal N_comp with the prior.
 """
 
 from __future__ import annotations
 
+import logging
+
 import torch
 from torch import nn
 
-from ncsdf.systems.losses import normal_loss_per_ray, world_to_camera
+from ncsdf.render.rays import world_to_camera
+from ncsdf.systems.losses import normal_loss_per_ray
 from ncsdf.systems.neus import NeuSSystem
 from ncsdf.utils.images import normal_to_rgb
 
+log = logging.getLogger(__name__)
+
+
+class IncompatibleConfigError(ValueError):
+    """The system's settings need something the rest of the config does not provide."""
+
 
 class NCSDFSystem(NeuSSystem):
-    """Adds f_n (own optimizer group, frozen in stage 1) and renders N_comp with the colour weights."""
+    """Adds f_n (own optimizer group, frozen in stage 1) and renders N_comp with the colour weights.
+
+    The system owns its stage: a buffer (so it is checkpointed) that switches to 2 at `stage2_start`.
+    A run resumed from a stage-1 checkpoint switches at the right step; one resumed in stage 2 stays.
+    """
 
     def __init__(
         self,
         compensation: nn.Module,
+        stage2_start: int = 300,
         compensation_lr: float | None = None,
         compensation_min_weight: float = 1e-4,
-        texture_gate: float | None = None,
+        texture_gate: float | None = 0.2,
         **kwargs,
     ) -> None:
         super().__init__(**kwargs)
         if texture_gate is not None and texture_gate <= 0:
             raise ValueError(f"texture_gate must be positive or null, got {texture_gate}")
         self.compensation = compensation
+        self.stage2_start = stage2_start
         self.texture_gate = texture_gate
         self.compensation_lr = compensation_lr
         self.compensation_min_weight = compensation_min_weight
@@ -41,26 +56,32 @@ class NCSDFSystem(NeuSSystem):
         return int(self.stage.item())
 
     def set_stage(self, stage: int) -> None:
-        """Stage 2 unfreezes f_n and supervises N_comp; the stage is a buffer, so it is checkpointed."""
+        """Stage 2 unfreezes f_n and supervises N_comp."""
         self.stage.fill_(stage)
         self.compensation.requires_grad_(stage >= 2)
 
-    def on_fit_start(self) -> None:
-        sampler = getattr(getattr(self._trainer, "datamodule", None), "sampler", None)
-        if self.texture_gate is not None and sampler is not None and not hasattr(sampler, "texture_at"):
-            raise ValueError(self._no_texture_message())
+    def _sync_stage(self) -> None:
+        """Switch to stage 2 once `stage2_start` is reached; after a resume, re-apply the loaded stage."""
+        if self.current_stage < 2 and self.global_step >= self.stage2_start:
+            self.set_stage(2)
+            log.info("stage 2 (normal compensation) from step %d", self.global_step)
+            for logger in self.loggers:
+                logger.log_metrics({"train/stage_switch_step": float(self.global_step)}, step=self.global_step)
+        else:
+            self.set_stage(self.current_stage)
 
-    @staticmethod
-    def _no_texture_message() -> str:
+    def on_train_start(self) -> None:
+        self._sync_stage()
+
+    def on_train_batch_start(self, batch, batch_idx: int) -> None:
+        super().on_train_batch_start(batch, batch_idx)
+        self._sync_stage()
+
+    def _no_texture_message(self) -> str:
         return (
             "system.texture_gate needs per-pixel texture maps, which only sampler=ips provides; "
             "use sampler=ips or set system.texture_gate=null"
         )
-
-    def on_load_checkpoint(self, checkpoint: dict) -> None:
-        stage = checkpoint["state_dict"].get("stage")
-        if stage is not None:
-            self.compensation.requires_grad_(int(stage) >= 2)
 
     # ---- rendering -------------------------------------------------------------------------
     def compensated_normal(self, out: dict[str, torch.Tensor]) -> torch.Tensor:
@@ -91,7 +112,7 @@ class NCSDFSystem(NeuSSystem):
         if self.current_stage < 2 or self.texture_gate is None:
             return super().normal_term(out, batch)
         if "texture" not in batch:
-            raise ValueError(self._no_texture_message())
+            raise IncompatibleConfigError(self._no_texture_message())
         rotation, prior = batch["rotation"], batch["normal"]
         gate = (batch["texture"] / self.texture_gate).clamp(0.0, 1.0)
         per_ray = (1.0 - gate) * normal_loss_per_ray(world_to_camera(out["normal"], rotation), prior)
@@ -105,6 +126,8 @@ class NCSDFSystem(NeuSSystem):
         return per_ray.mean()
 
     def training_step(self, batch, batch_idx: int):
+        if self.texture_gate is not None and "texture" not in batch:  # fails on the first step
+            raise IncompatibleConfigError(self._no_texture_message())
         loss = super().training_step(batch, batch_idx)
         self.log("train/stage", float(self.current_stage), batch_size=batch["rays_o"].shape[0])
         return loss

@@ -10,13 +10,13 @@ import math
 from pathlib import Path
 
 import lightning as L
-import numpy as np
 import torch
 from torch import nn
 
-from ncsdf.render.rays import near_far_from_box
+from ncsdf.render.rays import near_far_from_box, world_to_camera
+from ncsdf.run_dir import VALIDATION
 from ncsdf.render.volume import SamplingConfig, render_rays
-from ncsdf.systems.losses import color_loss, eikonal_loss, normal_loss, world_to_camera
+from ncsdf.systems.losses import angle_deg, color_loss, eikonal_loss, normal_loss
 from ncsdf.utils.images import depth_to_rgb, log_images, normal_to_rgb, save_png, to_uint8
 
 
@@ -47,7 +47,6 @@ class NeuSSystem(L.LightningModule):
         lambda_e: float = 0.1,
         lr: float = 1e-3,
         warmup_steps: int = 500,
-        max_steps: int = 20000,
         lr_final_ratio: float = 0.05,
         cos_anneal_steps: int = 0,
         min_near: float = 0.0,
@@ -93,10 +92,14 @@ class NeuSSystem(L.LightningModule):
         return normal_loss(pred_cam, batch["normal"])
 
     # ---- training --------------------------------------------------------------------------
+    @property
+    def total_steps(self) -> int:
+        """The run length, read from the trainer (`schedule.max_steps`)."""
+        return int(self.trainer.max_steps)
+
     def on_train_batch_start(self, batch, batch_idx: int) -> None:
-        for module in (self.geometry, self.variance):
-            if hasattr(module, "update_step"):
-                module.update_step(self.global_step)
+        self.geometry.set_progress(self.global_step, self.total_steps)
+        self.variance.set_progress(self.global_step, self.total_steps)
 
     def compute_losses(self, out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         losses = {"color": color_loss(out["rgb"], batch["rgb"]), "eikonal": eikonal_loss(out["gradients"])}
@@ -125,9 +128,8 @@ class NeuSSystem(L.LightningModule):
         self.log_dict({f"train/loss_{k}": v for k, v in losses.items()}, batch_size=bs)
         self.log("train/inv_s", self.variance().detach(), batch_size=bs)
         self.log("train/psnr", -10.0 * torch.log10(((out["rgb"] - batch["rgb"]) ** 2).mean().detach()), prog_bar=True, batch_size=bs)
-        sampler = getattr(getattr(self._trainer, "datamodule", None), "sampler", None)
-        if sampler is not None:  # pixel-sampler schedules (e.g. IPS r and l_i)
-            self.log_dict({f"train/{k}": v for k, v in sampler.log_values(self.global_step).items()}, batch_size=bs)
+        # pixel-sampler schedules (e.g. IPS r and l_i), drawn with the batch
+        self.log_dict({f"train/{k}": v for k, v in batch.get("sampler_log", {}).items()}, batch_size=bs)
         return losses["total"]
 
     # ---- validation ------------------------------------------------------------------------
@@ -152,9 +154,8 @@ class NeuSSystem(L.LightningModule):
         h, w = int(batch["height"]), int(batch["width"])
         maps = self.render_image(batch)
         mse = ((maps["rgb"] - batch["rgb"]) ** 2).mean()
-        cos = (maps["normal_sdf"] * batch["normal"]).sum(-1).clamp(-1, 1)
         self.log("val/psnr", -10.0 * torch.log10(mse), batch_size=1)
-        self.log("val/normal_prior_angle_deg", torch.rad2deg(torch.acos(cos)).mean(), batch_size=1)
+        self.log("val/normal_prior_angle_deg", angle_deg(maps["normal_sdf"], batch["normal"]).mean(), batch_size=1)
         if self.trainer.is_global_zero:
             self.save_validation_images(maps, batch, h, w, batch_idx)
 
@@ -167,7 +168,7 @@ class NeuSSystem(L.LightningModule):
 
     def save_validation_images(self, maps, batch, h: int, w: int, view: int) -> None:
         pictures = self.validation_pictures(maps, batch, h, w)
-        out_dir = Path(self.trainer.default_root_dir) / "val"
+        out_dir = Path(self.trainer.default_root_dir) / VALIDATION
         as_uint8 = {}
         for name, img in pictures.items():
             save_png(out_dir / f"step{self.global_step:06d}_view{view:02d}_{name}.png", img)
@@ -178,18 +179,15 @@ class NeuSSystem(L.LightningModule):
     def parameter_groups(self) -> list[dict]:
         """Optimizer groups; geometry models may define their own (e.g. grids at a higher lr)."""
         lr = self.hparams.lr
-        if hasattr(self.geometry, "parameter_groups"):
-            groups = list(self.geometry.parameter_groups(lr))
-        else:
-            groups = [{"params": list(self.geometry.parameters()), "lr": lr, "name": "geometry"}]
+        groups = list(self.geometry.parameter_groups(lr))
         groups.append({"params": list(self.color.parameters()), "lr": lr, "name": "color"})
         groups.append({"params": list(self.variance.parameters()), "lr": lr, "name": "variance"})
         return groups
 
     def configure_optimizers(self):
         optimizer = torch.optim.Adam(self.parameter_groups(), lr=self.hparams.lr)
-        hp = self.hparams
+        hp, total = self.hparams, self.total_steps
         scheduler = torch.optim.lr_scheduler.LambdaLR(
-            optimizer, lambda step: warmup_cosine(step, hp.warmup_steps, hp.max_steps, hp.lr_final_ratio)
+            optimizer, lambda step: warmup_cosine(step, hp.warmup_steps, total, hp.lr_final_ratio)
         )
         return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}

@@ -3,10 +3,9 @@
 defaults:
   - override /eval@_global_.eval: monosdf   # the ScanNet protocol of MonoSDF / ManhattanSDF
   - _self_
-_target_: ncsdf.data.scannet.ScanNetDataModule
+_target_: ncsdf.data.modules.scannet.ScanNetDataModule
 data_root: ${oc.env:NCSDF_DATA,data}
 scene_id: scene0580_00
 load_depth: false
 require_eval_assets: true
-eval_protocol: monosdf
 val_views: 2

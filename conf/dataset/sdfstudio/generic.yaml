@@ -1,9 +1,8 @@
 # Any scene in sdfstudio format: python launch.py dataset=sdfstudio/generic dataset.root=/path/to/scene
 # Optional GT in the frame `worldtogt` maps to: dataset.gt_mesh=/path/to/gt.ply (then eval=visibility).
-_target_: ncsdf.data.sdfstudio.SDFStudioDataModule
+_target_: ncsdf.data.modules.sdfstudio.SDFStudioDataModule
 root: ???
 gt_mesh: null
 load_depth: false
 name: null
-eval_protocol: visibility
 val_views: 2

@@ -1,6 +1,6 @@
 # Bundled synthetic room (5 x 4 x 2.7 m), quick CPU size; generated once into the cache (~30 s).
 # Any generator parameter can be overridden, e.g. dataset.params.noise_sigma=0.1 dataset.params.seed=3
-_target_: ncsdf.data.synthetic.datamodule.SyntheticDataModule
+_target_: ncsdf.data.modules.synthetic.SyntheticDataModule
 cache_dir: ${oc.env:NCSDF_CACHE,'~/.cache/ncsdf'}/synthetic
 val_views: 2
 params:

@@ -30,7 +30,7 @@ from ncsdf.data.synthetic.materials import MaterialTable
 from ncsdf.data.synthetic.params import GENERATOR_VERSION, SyntheticParams
 from ncsdf.data.synthetic.preview import write_contact_sheet
 from ncsdf.data.synthetic.priors import angular_error_deg, simulate_depth_prior, simulate_normal_prior
-from ncsdf.data.synthetic.render import render_view
+from ncsdf.data.synthetic.raycast import render_view
 
 MANIFEST = "manifest.json"
 

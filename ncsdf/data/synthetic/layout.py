@@ -282,7 +282,7 @@ def build_room(params: SyntheticParams) -> Room:
     groups.append(Group("lamp", _lamp(lframe, seeds)))
 
     # Shelf on its short wall.
-    hframe, hlen = _wall_frame(size, shelf_wall)
+    hframe, _ = _wall_frame(size, shelf_wall)
     shelf_w = rng.uniform(0.9, 1.2)
     shelf_s = rng.uniform(-0.5, 0.5)
     groups.append(Group("shelf", _shelf(hframe, shelf_s, shelf_w, rng.uniform(1.7, 1.95), _wood(rng), seeds, rng)))

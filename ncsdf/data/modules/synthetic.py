@@ -1,12 +1,15 @@
 """SyntheticDataModule: the bundled synthetic room, generated once into a cache and read back
-through the MonoSDF reader like any real scene."""
+through the MonoSDF reader like any real scene, plus the generator's exact normals and depths."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from ncsdf.data.datamodule import SceneDataModule
-from ncsdf.data.readers.monosdf import read_monosdf
+import numpy as np
+
+from ncsdf.data.modules.base import SceneDataModule
+from ncsdf.data.readers.common import load_npy
+from ncsdf.data.readers.monosdf import load_monosdf_normal, read_monosdf
 from ncsdf.data.scene import Scene, SceneError
 from ncsdf.data.synthetic.generate import ensure_scene
 from ncsdf.data.synthetic.params import SyntheticParams, SyntheticParamsError
@@ -26,4 +29,9 @@ class SyntheticDataModule(SceneDataModule):
         except SyntheticParamsError as exc:
             raise SceneError(f"dataset.params: {exc}") from None
         root = ensure_scene(params, self.cache_dir)
-        return read_monosdf(root, name=f"synthetic_{root.name}")
+        scene = read_monosdf(root, name=f"synthetic_{root.name}")
+        gt = [root / "gt" / f"{i:06d}" for i in range(scene.num_images)]
+        scene.gt_normals = np.stack([load_monosdf_normal(Path(f"{p}_normal.npy"), scene.height, scene.width) for p in gt])
+        scene.gt_depths = np.stack([load_npy(Path(f"{p}_depth.npy"), "GT depth") for p in gt]).astype(np.float32)
+        scene.validate()
+        return scene

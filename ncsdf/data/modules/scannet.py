@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ncsdf.data.datamodule import SceneDataModule
+from ncsdf.data.modules.base import SceneDataModule
 from ncsdf.data.readers.monosdf import read_monosdf
 from ncsdf.data.scene import Scene, SceneError
 
@@ -27,14 +27,13 @@ def scannet_paths(data_root: str | Path, scene_id: str) -> tuple[Path, Path]:
 
 class ScanNetDataModule(SceneDataModule):
     """One MonoSDF-format ScanNet scene; sets the GT mesh and the evaluation cameras (pose/, intrinsic/)
-    for the monosdf protocol (`eval=monosdf`, recorded in `eval_protocol`)."""
+    for the monosdf protocol (`eval=monosdf`, which the ScanNet dataset configs select)."""
 
     def __init__(self, data_root: str = "data", scene_id: str = "scene0050_00", load_depth: bool = False,
-                 require_eval_assets: bool = True, eval_protocol: str = "monosdf", **base_kwargs) -> None:
+                 require_eval_assets: bool = True, **base_kwargs) -> None:
         super().__init__(**base_kwargs)
         self.data_root, self.scene_id = data_root, scene_id
         self.load_depth, self.require_eval_assets = load_depth, require_eval_assets
-        self.eval_protocol = eval_protocol
 
     def load_scene(self) -> Scene:
         root, gt = scannet_paths(self.data_root, self.scene_id)

@@ -1,5 +1,5 @@
 """The base DataModule: all training pixels in tensors on the training device, ray batches drawn by
-a pixel sampler each step, whole images for validation (design section 4)."""
+a pixel sampler each step, whole images for validation (docs/conventions.md for frames and pixels)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from torch.utils.data import DataLoader, Dataset
 
 from ncsdf.data.samplers import PixelSampler
 from ncsdf.data.scene import Scene
-from ncsdf.render.rays import camera_rays, image_pixel_grid
+from ncsdf.render.rays import camera_rays
 
 
 class _StepDataset(Dataset):
@@ -76,8 +76,6 @@ class PixelBank:
             "rgb": self.rgb[index],
             "normal": self.normal[index],
             "rotation": c2w[:, :3, :3],
-            "image": image,
-            "pixel": index,
         }
 
     def image_rays(self, i: int) -> dict[str, torch.Tensor]:
@@ -91,19 +89,21 @@ class PixelBank:
 
 
 class SceneDataModule(L.LightningDataModule):
-    """Shared base of every dataset: subclasses only implement `load_scene()`."""
+    """Shared base of every dataset: subclasses only implement `load_scene()`.
+
+    `sampler` builds the pixel sampler from the loaded scene (a Hydra partial, `conf/sampler/`). The
+    run length is the trainer's `max_steps`, read when batches are drawn.
+    """
 
     def __init__(
         self,
         sampler: Callable[[Scene], PixelSampler],
-        rays_per_batch: int = 1024,
-        max_steps: int = 1000,
+        rays_per_batch: int = 512,
         val_views: Sequence[int] | int = 2,
     ) -> None:
         super().__init__()
         self.sampler_factory = sampler
         self.rays_per_batch = rays_per_batch
-        self.max_steps = max_steps
         self.val_views_spec = val_views
         self.scene: Scene | None = None
         self.bank: PixelBank | None = None
@@ -128,7 +128,7 @@ class SceneDataModule(L.LightningDataModule):
         return [int(i) for i in spec if 0 <= int(i) < n]
 
     def train_dataloader(self) -> DataLoader:
-        return DataLoader(_StepDataset(self.max_steps), batch_size=None, shuffle=False)
+        return DataLoader(_StepDataset(self.trainer.max_steps), batch_size=None, shuffle=False)
 
     def val_dataloader(self) -> DataLoader:
         return DataLoader(_ViewDataset(self.bank, self.val_views), batch_size=None, shuffle=False)
@@ -136,17 +136,18 @@ class SceneDataModule(L.LightningDataModule):
     def on_after_batch_transfer(self, batch, dataloader_idx: int):
         """Training batches arrive as a step number; draw that step's rays on the device."""
         if self.trainer is not None and self.trainer.training and isinstance(batch, torch.Tensor):
-            out = self.training_batch(self.trainer.global_step, batch.device)
-            out["step"] = batch
-            return out
+            return self.training_batch(self.trainer.global_step, self.trainer.max_steps, batch.device)
         return batch
 
-    def training_batch(self, step: int, device: torch.device | str = "cpu") -> dict[str, torch.Tensor]:
-        """The rays of training step `step` on `device` (plus `texture` when the sampler has texture maps)."""
+    def training_batch(self, step: int, total_steps: int, device: torch.device | str = "cpu") -> dict:
+        """The rays of training step `step` of `total_steps` on `device`, plus `texture` when the sampler
+        has texture maps and `sampler_log`, the sampler's schedule values to log."""
         self.bank.to(device)
         self.sampler.to(device)
-        index = self.sampler.sample(self.rays_per_batch, step)
+        index = self.sampler.sample(self.rays_per_batch, step, total_steps)
         out = self.bank.rays(index)
-        if hasattr(self.sampler, "texture_at"):
-            out["texture"] = self.sampler.texture_at(index)
+        texture = self.sampler.texture_at(index)
+        if texture is not None:
+            out["texture"] = texture
+        out["sampler_log"] = self.sampler.log_values(step, total_steps)
         return out

@@ -1,6 +1,6 @@
-"""Exact ray-cast rendering of the room: RGB, GT z-depth and GT camera-frame normals.
+"""Exact ray casting of the synthetic room (the generator's renderer): RGB, GT z-depth and GT camera-frame normals.
 
-Rays follow design section 3: pixel (u, v) has its centre at coordinates (u, v) and camera-space
+Rays follow docs/conventions.md: pixel (u, v) has its centre at coordinates (u, v) and camera-space
 direction ((u-cx)/fx, (v-cy)/fy, 1). Depth is **z-depth** (distance along the camera's optical
 axis, MonoSDF style): the surface point of pixel (u, v) is origin + depth * R @ dir_cam with the
 unnormalised dir_cam above. Colour is Lambertian + ambient (with SDF ambient occlusion) plus a

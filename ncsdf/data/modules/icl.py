@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ncsdf.data.datamodule import SceneDataModule
+from ncsdf.data.modules.base import SceneDataModule
 from ncsdf.data.readers.icl import read_icl
 from ncsdf.data.scene import Scene, SceneError
 
@@ -23,14 +23,14 @@ class ICLDataModule(SceneDataModule):
                  normal_dir: str = "normal", depth_dir: str | None = None, frame_stride: int = 10,
                  max_frames: int | None = None, norm_margin: float = 3.0,
                  pose_to_world: list[list[float]] | None = None, gt_mesh: str | None = None,
-                 eval_protocol: str = "visibility", **base_kwargs) -> None:
+                 **base_kwargs) -> None:
         super().__init__(**base_kwargs)
         if trajectory not in (0, 1, 2, 3):
             raise ValueError(f"ICL-NUIM living room has trajectories 0..3, got {trajectory}")
         self.data_root, self.trajectory, self.pose_format = data_root, trajectory, pose_format
         self.normal_dir, self.depth_dir = normal_dir, depth_dir
         self.frame_stride, self.max_frames, self.norm_margin = frame_stride, max_frames, norm_margin
-        self.pose_to_world, self.gt_mesh, self.eval_protocol = pose_to_world, gt_mesh, eval_protocol
+        self.pose_to_world, self.gt_mesh = pose_to_world, gt_mesh
 
     def load_scene(self) -> Scene:
         base = Path(self.data_root).expanduser() / "icl"

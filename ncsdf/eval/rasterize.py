@@ -1,4 +1,4 @@
-"""Depth rendering of a triangle mesh with a vectorised z-buffer rasteriser in torch.
+"""Depth maps of a triangle mesh from a vectorised z-buffer rasteriser in torch (evaluation only).
 
 OpenCV pinhole cameras with the project convention: pixel (u, v) has its centre at (u, v), so the
 ray through it is ((u - cx)/fx, (v - cy)/fy, 1). Depth is camera z (not ray length); 0 = no surface.
@@ -46,7 +46,7 @@ def _clip_near(tri: torch.Tensor, near: float) -> torch.Tensor:
     return torch.cat(keep, 0)
 
 
-class DepthRenderer:
+class DepthRasterizer:
     """Holds one mesh on a torch device and renders its depth for any pinhole camera."""
 
     def __init__(self, mesh: trimesh.Trimesh, device: str = "cpu", chunk: int = 1 << 22) -> None:
@@ -56,7 +56,7 @@ class DepthRenderer:
         self.chunk = int(chunk)
 
     @torch.no_grad()
-    def render(self, K: np.ndarray, c2w: np.ndarray, width: int, height: int, near: float = 0.05,
+    def depth(self, K: np.ndarray, c2w: np.ndarray, width: int, height: int, near: float = 0.05,
                cull_backfaces: bool = True) -> np.ndarray:
         """Depth image (height, width) float32 of the nearest surface along each pixel's ray."""
         dev = self.device
@@ -127,7 +127,7 @@ class DepthRenderer:
         zbuf.scatter_reduce_(0, pix[inside], 1.0 / invz[inside], reduce="amin")
 
 
-def render_depth(mesh: trimesh.Trimesh, K: np.ndarray, c2w: np.ndarray, width: int, height: int,
+def rasterize_depth(mesh: trimesh.Trimesh, K: np.ndarray, c2w: np.ndarray, width: int, height: int,
                  near: float = 0.05, cull_backfaces: bool = True, device: str = "cpu") -> np.ndarray:
-    """One-off depth render of `mesh` (see DepthRenderer.render)."""
-    return DepthRenderer(mesh, device).render(K, c2w, width, height, near, cull_backfaces)
+    """One-off depth render of `mesh` (see DepthRasterizer.depth)."""
+    return DepthRasterizer(mesh, device).depth(K, c2w, width, height, near, cull_backfaces)

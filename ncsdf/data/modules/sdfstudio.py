@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ncsdf.data.datamodule import SceneDataModule
+from ncsdf.data.modules.base import SceneDataModule
 from ncsdf.data.readers.sdfstudio import read_sdfstudio
 from ncsdf.data.scene import Scene
 
@@ -13,10 +13,9 @@ class SDFStudioDataModule(SceneDataModule):
     """One sdfstudio scene folder; `gt_mesh` (metric/GT frame, the target of `worldtogt`) enables evaluation."""
 
     def __init__(self, root: str, gt_mesh: str | None = None, load_depth: bool = False, name: str | None = None,
-                 eval_protocol: str = "visibility", **base_kwargs) -> None:
+                 **base_kwargs) -> None:
         super().__init__(**base_kwargs)
         self.root, self.gt_mesh, self.load_depth, self.name = root, gt_mesh, load_depth, name
-        self.eval_protocol = eval_protocol
 
     def load_scene(self) -> Scene:
         return read_sdfstudio(Path(self.root).expanduser(), name=self.name, load_depth=self.load_depth,

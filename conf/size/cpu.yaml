@@ -1,0 +1,9 @@
+# @package _global_
+# CPU network widths (our choice: the paper gives layer counts, not widths); the default, with schedule=quick.
+size:
+  compensation_hidden_dim: 64   # f_n width (nc=on)
+geometry:
+  hidden_dim: 128
+system:
+  color:
+    hidden_dim: 64

@@ -1,0 +1,1 @@
+"""LightningDataModules: one per dataset kind, all built on `SceneDataModule` (modules/base.py)."""

@@ -1,0 +1,106 @@
+"""The run directory module (names, loading a finished run, scoring its meshes) and every benchmark
+script, run as a thin client on one finished tiny run."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from conftest import TINY_OVERRIDES, compose_config
+from ncsdf import run_dir as rd
+from ncsdf.data.scene import SceneError
+from ncsdf.eval.io import load_mesh
+from ncsdf.systems.ncsdf import NCSDFSystem
+from ncsdf.train import run
+
+BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
+
+
+@pytest.fixture(scope="module")
+def finished_run(tmp_path_factory) -> Path:
+    """A 4-step NC-SDF run on the tiny analytic room with meshes every 2 steps and the switch at 2."""
+    out = tmp_path_factory.mktemp("runs") / "tiny"
+    cfg = compose_config(TINY_OVERRIDES + [
+        f"run_dir={out}", "nc=on", "sampler=ips", "system.compensation.hidden_dim=16",
+        "schedule.max_steps=4", "schedule.stage2_start=2", "schedule.val_every=4", "schedule.checkpoint_every=4",
+        "schedule.mesh_resolution=32", "callbacks.mesh_export.every_n_steps=2",
+        "eval.settings.num_surface_points=4000", "eval.write_pictures=false",
+    ])
+    assert run(cfg) is not None
+    return out
+
+
+def load_benchmark(name: str):
+    spec = importlib.util.spec_from_file_location(f"benchmark_{name}", BENCHMARKS / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def json_lines(text: str) -> list[dict]:
+    return [json.loads(line) for line in text.splitlines() if line.startswith("{") and line.endswith("}")]
+
+
+def test_a_run_writes_the_files_the_module_names(finished_run):
+    for name in (rd.CONFIG, rd.MESH, rd.METRICS, rd.TEXTURE_PREVIEW):
+        assert (finished_run / name).is_file(), name
+    assert rd.checkpoint_path(finished_run).is_file()
+    assert rd.periodic_mesh_path(finished_run, 2).is_file()
+    steps = [info["step"] for info, _ in rd.exported_meshes(finished_run)]
+    assert steps == [2, 4]  # the final mesh.ply and step 4's export are one entry
+    with pytest.raises(SceneError, match="already holds the outputs of an earlier run"):
+        rd.refuse_to_overwrite(finished_run, resuming=False)
+    rd.refuse_to_overwrite(finished_run, resuming=True)
+
+
+def test_load_run_restores_the_trained_system_and_scores_like_the_run(finished_run):
+    loaded = rd.load_run(finished_run)
+    assert isinstance(loaded.system, NCSDFSystem) and loaded.system.current_stage == 2
+    state = torch.load(rd.checkpoint_path(finished_run), weights_only=False)["state_dict"]
+    for key, value in loaded.system.state_dict().items():
+        assert torch.equal(value, state[key]), key
+    recorded = json.loads((finished_run / rd.METRICS).read_text())
+    rescored = loaded.evaluate(load_mesh(finished_run / rd.MESH)).metrics
+    assert rescored["fscore"] == pytest.approx(recorded["fscore"], abs=1e-12)
+    assert rescored["acc"] == pytest.approx(recorded["acc"], abs=1e-12)
+
+
+def test_load_run_of_a_folder_that_is_not_a_run(tmp_path):
+    with pytest.raises(SceneError, match="config_resolved.yaml: missing"):
+        rd.load_run(tmp_path)
+
+
+def test_benchmarks_run_on_a_finished_run(finished_run, tmp_path, capsys):
+    run_arg = str(finished_run)
+    load_benchmark("normal_error").main([run_arg, "--every", "8"])
+    load_benchmark("mesh_resolution").main([run_arg, "--resolutions", "24"])
+    load_benchmark("region_breakdown").main([run_arg])
+    load_benchmark("fscore_vs_time").main([run_arg, "--out", str(tmp_path / "f.png")])
+    load_benchmark("cross_section").main([run_arg, "--z", "0.0", "--out", str(tmp_path / "c.png")])
+    load_benchmark("step_profile").main(["--run", run_arg, "--steps", "1", "--warmup", "0", "--val-chunks", "1024"])
+    rows = json_lines(capsys.readouterr().out)
+    normal = rows[0]
+    assert normal["views"] == 2 and normal["prior_vs_gt_deg"] < 0.05  # the tiny room's priors are exact (float32 acos)
+    assert 0.0 < normal["sdf_normal_vs_gt_deg"] < 90.0 and "comp_normal_vs_prior_deg" in normal
+    assert rows[1]["resolution"] == 24 and 0.0 <= rows[1]["fscore"] <= 1.0
+    assert set(rows[2]) >= {"floor", "wall", "object"} and 0.0 <= rows[2]["fscore"] <= 1.0
+    assert [r["stage"] for r in rows if "stage" in r] == [1, 2]
+    assert any("validation_view_s" in r for r in rows)
+    assert (tmp_path / "f.png").is_file() and (tmp_path / "f.csv").is_file() and (tmp_path / "c.png").is_file()
+
+
+def test_benchmarks_that_build_from_config(capsys):
+    load_benchmark("compensation_capacity").main(["dataset=analytic/tiny", "--steps", "3", "--batch", "256", "--hidden", "16"])
+    load_benchmark("step_profile").main(TINY_OVERRIDES + ["--steps", "1", "--warmup", "0"])
+    result = load_benchmark("train_speed").main(TINY_OVERRIDES + ["schedule.n_samples=8", "schedule.n_importance=8",
+                                                                  "--steps", "2", "--warmup", "0", "--rays", "64"])
+    rows = json_lines(capsys.readouterr().out)
+    assert rows[0]["scene"] == "analytic_room" and rows[0]["prior_vs_gt_deg"] < 0.05
+    assert any(r.get("position_input") is False for r in rows)
+    assert any(r.get("stage") == 1 for r in rows)
+    assert result["steps"] == 2 and np.isfinite(result["median_ms"])
