@@ -50,6 +50,7 @@ callbacks:
     _target_: ncsdf.callbacks.mesh_export.MeshExport
     resolution: ${schedule.mesh_resolution}
     every_n_steps: 0       # >0: also write meshes/step_XXXXXX.ply every k steps
+    sparse: false          # evaluate the SDF only near the surface (same mesh; faster at high resolution)
     evaluate: ${oc.select:eval,null}   # the eval group scores the final mesh; ~eval skips it
 
 trainer:

@@ -21,3 +21,29 @@ def test_marching_cubes_sphere_faces_free_space_and_scales_to_world():
 def test_mesh_of_sdf_without_zero_crossing_is_a_clear_error():
     with pytest.raises(ValueError, match="no zero crossing"):
         extract_mesh(lambda p: torch.ones_like(p[..., :1]), 16, progress=False)
+
+
+def test_sparse_grid_gives_the_dense_mesh_and_evaluates_fewer_points():
+    from ncsdf.mesh.extract import sparse_sdf_grid
+
+    def rippled_sphere(p):
+        return 0.5 - p.norm(dim=-1, keepdim=True) + 0.05 * torch.sin(8 * p[..., :1])
+
+    dense = extract_mesh(rippled_sphere, 97, progress=False)
+    sparse = extract_mesh(rippled_sphere, 97, progress=False, sparse=True, chunk=4096)
+    assert len(dense.faces) > 1000
+    assert np.array_equal(dense.faces, sparse.faces) and np.array_equal(dense.vertices, sparse.vertices)
+    _, share = sparse_sdf_grid(rippled_sphere, 129, progress=False)
+    assert share < 0.5
+
+
+def test_sparse_grid_keeps_every_zero_crossing_of_a_thin_shell():
+    """A 1.5-cell-thick shell: blocks without a crossing must not hide it (their corners are far)."""
+    from ncsdf.mesh.extract import evaluate_sdf_grid, sparse_sdf_grid
+
+    def shell(p):
+        return (p.norm(dim=-1, keepdim=True) - 0.6).abs() - 0.02
+
+    dense = evaluate_sdf_grid(shell, 81, progress=False)
+    sparse, _ = sparse_sdf_grid(shell, 81, progress=False)
+    assert np.array_equal(np.sign(dense), np.sign(sparse))
