@@ -9,3 +9,4 @@ radius: 0.6          # inside-out sphere init: SDF = radius - |x| (positive arou
 inside_out: true
 weight_norm: true
 softplus_beta: 100.0
+hidden_precision: ${hidden_precision}

@@ -55,6 +55,7 @@ class MLPGeometry(Geometry):
         inside_out: bool = True,
         weight_norm: bool = True,
         softplus_beta: float = 100.0,
+        hidden_precision: str = "fp32",
     ) -> None:
         super().__init__()
         self.feature_dim = feature_dim
@@ -70,6 +71,7 @@ class MLPGeometry(Geometry):
             inside_out=inside_out,
             weight_norm=weight_norm,
             softplus_beta=softplus_beta,
+            hidden_precision=hidden_precision,
         )
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -65,6 +65,7 @@ class GridGeometry(Geometry):
         fd_anneal_fraction: float = 1.0,
         grid_lr_factor: float = 10.0,
         bound: float = 1.0,
+        hidden_precision: str = "fp32",
     ) -> None:
         super().__init__()
         if gradient not in ("analytic", "numerical"):
@@ -83,6 +84,7 @@ class GridGeometry(Geometry):
             inside_out=inside_out,
             weight_norm=weight_norm,
             softplus_beta=softplus_beta,
+            hidden_precision=hidden_precision,
         )
         cells = self.encoding.cell_sizes()
         self.finite_difference = (

@@ -16,7 +16,7 @@ from torch import nn
 
 from ncsdf.models.geometry import Geometry, MLPGeometry
 from ncsdf.models.grid_encoding import MultiResGrid
-from ncsdf.models.mlp import make_mlp
+from ncsdf.models.mlp import MLP
 
 
 class HybridGeometry(Geometry):
@@ -42,6 +42,7 @@ class HybridGeometry(Geometry):
         feature_dim: int = 64,
         grid_lr_factor: float = 10.0,
         bound: float = 1.0,
+        hidden_precision: str = "fp32",
     ) -> None:
         super().__init__()
         self.feature_dim = feature_dim
@@ -56,11 +57,12 @@ class HybridGeometry(Geometry):
             inside_out=inside_out,
             weight_norm=weight_norm,
             softplus_beta=softplus_beta,
+            hidden_precision=hidden_precision,
         )
         self.grid = MultiResGrid(num_levels, features_per_level, min_resolution, max_resolution, log2_hashmap_size, bound)
         # Softplus: smooth second derivatives for the eikonal loss.
-        self.decoder = make_mlp(1 + smooth_dim + self.grid.out_dim, decoder_hidden_dim, decoder_layers, 1 + feature_dim,
-                                activation=partial(nn.Softplus, beta=softplus_beta))
+        self.decoder = MLP(1 + smooth_dim + self.grid.out_dim, decoder_hidden_dim, decoder_layers, 1 + feature_dim,
+                           activation=partial(nn.Softplus, beta=softplus_beta), hidden_precision=hidden_precision)
         with torch.no_grad():
             last = self.decoder[-1]
             last.weight[0].zero_()

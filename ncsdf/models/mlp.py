@@ -1,5 +1,11 @@
-"""The MLP builders: a plain MLP (colour, normal compensation, hybrid decoder) and the
-geometric-init SDF MLP (NeuS / IGR initialisation, for SDF outputs)."""
+"""The MLPs: a plain MLP (colour, normal compensation, hybrid decoder) and the geometric-init SDF MLP
+(NeuS / IGR initialisation, for SDF outputs), both with a choice of hidden-layer precision.
+
+`hidden_precision="bf16"` runs the hidden layers' matmuls under bf16 autocast (AMX on recent x86
+CPUs, tensor cores on GPUs). The input and output layers stay fp32 (the SDF and its features come
+out of an fp32 layer), except the colour net's input layer (`exact_input=False`). Everything outside the MLPs
+(encodings, grids, alpha, compositing) stays fp32. "fp32" is the exact path.
+"""
 
 from __future__ import annotations
 
@@ -11,16 +17,49 @@ import torch
 from torch import nn
 
 
-def make_mlp(in_dim: int, hidden_dim: int, num_layers: int, out_dim: int,
-             activation: Callable[[], nn.Module] = nn.ReLU) -> nn.Sequential:
-    """A plain MLP with `num_layers` hidden layers of `hidden_dim`, each followed by `activation()`."""
-    layers: list[nn.Module] = []
-    dim = in_dim
-    for _ in range(num_layers):
-        layers += [nn.Linear(dim, hidden_dim), activation()]
-        dim = hidden_dim
-    layers.append(nn.Linear(dim, out_dim))
-    return nn.Sequential(*layers)
+HIDDEN_PRECISIONS = ("fp32", "bf16")
+
+
+def check_precision(hidden_precision: str) -> str:
+    if hidden_precision not in HIDDEN_PRECISIONS:
+        raise ValueError(f"hidden_precision must be one of {HIDDEN_PRECISIONS}, got {hidden_precision!r}")
+    return hidden_precision
+
+
+def hidden_autocast(x: torch.Tensor, enabled: bool):
+    """bf16 autocast on x's device for a hidden layer, or (disabled) exact fp32 even inside an outer autocast."""
+    return torch.autocast(x.device.type, dtype=torch.bfloat16, enabled=enabled)
+
+
+class MLP(nn.Sequential):
+    """A plain MLP: `num_layers` hidden layers of `hidden_dim`, each followed by `activation()`."""
+
+    def __init__(self, in_dim: int, hidden_dim: int, num_layers: int, out_dim: int,
+                 activation: Callable[[], nn.Module] = nn.ReLU, hidden_precision: str = "fp32",
+                 exact_input: bool = True) -> None:
+        layers: list[nn.Module] = []
+        dim = in_dim
+        for _ in range(num_layers):
+            layers += [nn.Linear(dim, hidden_dim), activation()]
+            dim = hidden_dim
+        layers.append(nn.Linear(dim, out_dim))
+        super().__init__(*layers)
+        self.hidden_precision = check_precision(hidden_precision)
+        self.exact_input = exact_input
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if self.hidden_precision == "fp32":
+            return super().forward(x)
+        modules = list(self)
+        last = len(modules) - 1
+        first_mixed = 1 if self.exact_input else 0
+        h = x
+        for i, module in enumerate(modules):
+            if i == last:
+                h = h.float()
+            with hidden_autocast(h, enabled=first_mixed <= i < last):  # the output Linear stays fp32
+                h = module(h)
+        return h
 
 
 class SDFMLP(nn.Module):
@@ -42,8 +81,10 @@ class SDFMLP(nn.Module):
         inside_out: bool,
         weight_norm: bool,
         softplus_beta: float,
+        hidden_precision: str = "fp32",
     ) -> None:
         super().__init__()
+        self.hidden_precision = check_precision(hidden_precision)
         dims = [in_dim] + [hidden_dim] * num_layers + [out_dim]
         self.skip_layers = set(skip_layers)
         if self.skip_layers and hidden_dim <= in_dim:
@@ -77,10 +118,15 @@ class SDFMLP(nn.Module):
 
     def forward(self, encoded: torch.Tensor) -> torch.Tensor:
         h = encoded
+        last = len(self.layers) - 1
+        mixed = self.hidden_precision == "bf16"
         for i, layer in enumerate(self.layers):
             if i in self.skip_layers:
-                h = torch.cat([h, encoded], dim=-1) / np.sqrt(2.0)
-            h = layer(h)
-            if i < len(self.layers) - 1:
-                h = self.activation(h)
+                h = torch.cat([h.to(encoded.dtype), encoded], dim=-1) / np.sqrt(2.0)
+            if mixed and i == last:
+                h = h.float()
+            with hidden_autocast(h, enabled=mixed and 0 < i < last):  # input and output layers stay fp32
+                h = layer(h)
+                if i < last:
+                    h = self.activation(h)
         return h

@@ -1,0 +1,96 @@
+"""hidden_precision=bf16 (the fast path) against the exact fp32 path: same weights, same inputs; values,
+SDF gradients and parameter gradients agree within bf16's tolerance, and the switch is rejected when
+misspelt."""
+
+from __future__ import annotations
+
+import copy
+
+import pytest
+import torch
+
+from ncsdf.models.color import ColorNet
+from ncsdf.models.compensation import NormalCompensation
+from ncsdf.models.geometry import MLPGeometry
+from ncsdf.models.grid import GridGeometry
+from ncsdf.models.hybrid import HybridGeometry
+from ncsdf.models.mlp import MLP
+
+# bf16 keeps 8 bits of mantissa: relative errors of ~1e-2 after a few layers. Stated tolerances:
+REL_VALUE = 0.03      # SDF, features, colours: |fast - exact| / (|exact| scale)
+MEAN_ANGLE_DEG = 1.0  # SDF normals (normalised gradients), mean over points
+REL_PARAM_GRAD = 0.1  # parameter gradients, as a whole (norm of the difference / norm)
+
+
+def relative(a: torch.Tensor, b: torch.Tensor) -> float:
+    return float((a - b).norm() / b.norm().clamp_min(1e-12))
+
+
+def fast_copy(module: torch.nn.Module) -> torch.nn.Module:
+    fast = copy.deepcopy(module)
+    for m in fast.modules():
+        if hasattr(m, "hidden_precision"):
+            m.hidden_precision = "bf16"
+    return fast
+
+
+GEOMETRIES = {
+    "mlp": lambda: MLPGeometry(num_layers=4, hidden_dim=64, feature_dim=16, skip_layers=(2,)),
+    "grid": lambda: GridGeometry(min_resolution=4, max_resolution=16, feature_dim=16, hidden_dim=32),
+    "hybrid": lambda: HybridGeometry(hidden_dim=64, smooth_dim=16, max_resolution=16, decoder_hidden_dim=32, feature_dim=16),
+}
+
+
+@pytest.mark.parametrize("name", sorted(GEOMETRIES))
+def test_geometry_bf16_matches_fp32(name):
+    torch.manual_seed(0)
+    exact = GEOMETRIES[name]()
+    with torch.no_grad():  # move away from the initial sphere so that the hidden layers matter
+        for p in exact.parameters():
+            p.add_(0.05 * torch.randn_like(p))
+    fast = fast_copy(exact)
+    x = torch.rand(2048, 3) * 1.6 - 0.8
+    outputs = []
+    for model in (exact, fast):
+        sdf, feature, grad = model.sdf_and_gradient(x, create_graph=True)
+        loss = sdf.abs().mean() + ((grad.norm(dim=-1) - 1) ** 2).mean() + feature.square().mean()
+        params = torch.autograd.grad(loss, list(model.parameters()), allow_unused=True)
+        outputs.append((sdf, feature, grad, params))
+    (s0, f0, g0, p0), (s1, f1, g1, p1) = outputs
+    assert s1.dtype == torch.float32 and g1.dtype == torch.float32  # outputs stay fp32
+    assert relative(s1, s0) < REL_VALUE and relative(f1, f0) < REL_VALUE and relative(g1, g0) < REL_VALUE
+    cos = torch.nn.functional.cosine_similarity(g1, g0, dim=-1).clamp(-1, 1)
+    assert torch.rad2deg(torch.acos(cos)).mean() < MEAN_ANGLE_DEG
+    flat0 = torch.cat([p.reshape(-1) for p in p0 if p is not None])
+    flat1 = torch.cat([p.reshape(-1) for p in p1 if p is not None])
+    assert relative(flat1, flat0) < REL_PARAM_GRAD
+    assert not torch.equal(s1, s0)  # the fast path really ran in another precision
+
+
+def test_colour_and_compensation_bf16_match_fp32():
+    torch.manual_seed(1)
+    n = 4096
+    x, v = torch.rand(n, 3), torch.nn.functional.normalize(torch.randn(n, 3), dim=-1)
+    normal, feature = torch.nn.functional.normalize(torch.randn(n, 3), dim=-1), torch.randn(n, 16)
+    color = ColorNet(feature_dim=16, hidden_dim=64)
+    comp = NormalCompensation(feature_dim=16, hidden_dim=64)
+    with torch.no_grad():
+        comp.mlp[-1].weight.normal_(0, 0.1)  # leave the zero start so the angles are not all zero
+    for exact in (color, comp):
+        fast = fast_copy(exact)
+        a, b = exact(x, v, normal, feature), fast(x, v, normal, feature)
+        assert b.dtype == torch.float32 and relative(b, a) < REL_VALUE and not torch.equal(a, b)
+
+
+def test_hidden_precision_is_checked():
+    with pytest.raises(ValueError, match="hidden_precision must be one of"):
+        MLP(3, 8, 2, 1, hidden_precision="fp16")
+    with pytest.raises(ValueError, match="hidden_precision must be one of"):
+        MLPGeometry(num_layers=2, hidden_dim=16, feature_dim=4, skip_layers=(), hidden_precision="half")
+
+
+def test_fp32_path_is_exactly_the_plain_sequential():
+    torch.manual_seed(2)
+    mlp = MLP(5, 16, 3, 2)
+    x = torch.randn(100, 5)
+    assert torch.equal(mlp(x), torch.nn.Sequential(*list(mlp))(x))
