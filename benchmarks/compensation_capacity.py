@@ -64,7 +64,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--hidden", type=int, default=64, help="f_n width (quick schedule: 64)")
     parser.add_argument("--lr", type=float, default=1e-3)
     parser.add_argument("--batch", type=int, default=8192)
-    args = parser.parse_args(argv)
+    args = parser.parse_intermixed_args(argv)
     torch.manual_seed(0)
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         cfg = compose("config", overrides=args.overrides)

@@ -41,7 +41,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--val-chunks", type=str, default="",
                         help="also time one whole validation view at these chunk sizes, e.g. 8192,2048")
     parser.add_argument("--keep-denormals", action="store_true", help="do not flush subnormal floats (training flushes them)")
-    args = parser.parse_args(argv)
+    args = parser.parse_intermixed_args(argv)
     L.seed_everything(0, verbose=False)
     flush_denormals(not args.keep_denormals)
     if args.run is not None:

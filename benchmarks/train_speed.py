@@ -1,7 +1,8 @@
-"""Median milliseconds per training iteration (render + losses + backward + Adam step).
+"""Median milliseconds per training iteration (render + losses + backward + Adam step) and rays per second.
 
-    python benchmarks/train_speed.py                       # MLP baseline, 1024 rays (paper batch)
-    python benchmarks/train_speed.py geometry=hybrid sampler=ips --steps 30
+    python benchmarks/train_speed.py                       # the default method at the paper schedule, 1024 rays
+    python benchmarks/train_speed.py geometry=mlp sampler=random nc=off --rays 512 --steps 4 --warmup 1   # equal work
+    python benchmarks/train_speed.py --rows all hidden_precision=bf16                                    # every row
 
 Any Hydra override of conf/ is accepted; the dataset defaults to the tiny analytic room so the
 number measures the model, not data loading. Prints the device, the config and the median.
@@ -21,6 +22,8 @@ import lightning as L
 import torch
 from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
+
+from ncsdf.utils.numerics import flush_denormals
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
@@ -51,18 +54,16 @@ def device_name() -> str:
     return f"{platform.processor() or platform.machine()} CPU, {torch.get_num_threads()} threads"
 
 
-def main(argv: list[str] | None = None) -> dict:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. geometry=hybrid")
-    parser.add_argument("--steps", type=int, default=20, help="timed steps")
-    parser.add_argument("--warmup", type=int, default=3, help="untimed steps first")
-    parser.add_argument("--rays", type=int, default=1024, help="rays per batch (paper: 1024)")
-    args = parser.parse_args(argv)
-    overrides = ["dataset=analytic/tiny", "schedule=paper", f"schedule.rays_per_batch={args.rays}"] + args.overrides
+ROWS = ("mlp_baseline", "grid_baseline", "hybrid", "mlp_ips", "hybrid_ips", "ours")
+
+
+def time_config(overrides: list[str], steps: int, warmup: int) -> dict:
+    """Median step time of one config over `steps` timed steps after `warmup` untimed ones."""
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         cfg = compose("config", overrides=overrides)
     L.seed_everything(0, verbose=False)
-    total = args.steps + args.warmup
+    flush_denormals(bool(cfg.flush_denormals))  # as training does
+    total = steps + warmup
     dm = instantiate(cfg.dataset)
     system = instantiate(cfg.system)
     timer = StepTimer()
@@ -70,21 +71,43 @@ def main(argv: list[str] | None = None) -> dict:
         max_steps=total, logger=False, enable_checkpointing=False, enable_progress_bar=False,
         enable_model_summary=False, limit_val_batches=0, callbacks=[timer], accelerator="auto", devices=1,
     )
+    if torch.cuda.is_available():
+        torch.cuda.reset_peak_memory_stats()
     trainer.fit(system, datamodule=dm)
-    ms = [t * 1000 for t in timer.times[args.warmup:]]
-    result = {
+    ms = [t * 1000 for t in timer.times[warmup:]]
+    median = statistics.median(ms)
+    return {
         "device": device_name(),
         "overrides": overrides,
-        "rays": args.rays,
+        "rays": cfg.schedule.rays_per_batch,
         "samples_per_ray": cfg.schedule.n_samples + cfg.schedule.n_importance,
-        "median_ms": statistics.median(ms),
-        "min_ms": min(ms),
-        "max_ms": max(ms),
+        "hidden_precision": cfg.hidden_precision,
+        "median_ms": round(median, 1),
+        "min_ms": round(min(ms), 1),
+        "max_ms": round(max(ms), 1),
+        "rays_per_s": round(cfg.schedule.rays_per_batch / (median / 1000.0)),
         "steps": len(ms),
+        "peak_memory_mb": round(torch.cuda.max_memory_allocated() / 2**20) if torch.cuda.is_available() else None,
         "torch": torch.__version__,
     }
-    print(json.dumps(result, indent=2))
-    return result
+
+
+def main(argv: list[str] | None = None) -> list[dict]:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. geometry=hybrid")
+    parser.add_argument("--steps", type=int, default=20, help="timed steps")
+    parser.add_argument("--warmup", type=int, default=3, help="untimed steps first")
+    parser.add_argument("--rays", type=int, default=1024, help="rays per batch (paper: 1024)")
+    parser.add_argument("--rows", default="", help="comma-separated ablation rows to time in turn (+row=ROW), or 'all'")
+    args = parser.parse_intermixed_args(argv)
+    base = ["dataset=analytic/tiny", "schedule=paper", f"schedule.rays_per_batch={args.rays}"] + args.overrides
+    rows = ROWS if args.rows == "all" else [r for r in args.rows.split(",") if r]
+    configs = [base + [f"+row={row}"] for row in rows] or [base]
+    results = []
+    for overrides in configs:
+        results.append(time_config(overrides, args.steps, args.warmup))
+        print(json.dumps(results[-1]), flush=True)
+    return results
 
 
 if __name__ == "__main__":

@@ -97,8 +97,8 @@ def test_benchmarks_run_on_a_finished_run(finished_run, tmp_path, capsys):
 def test_benchmarks_that_build_from_config(capsys):
     load_benchmark("compensation_capacity").main(["dataset=analytic/tiny", "--steps", "3", "--batch", "256", "--hidden", "16"])
     load_benchmark("step_profile").main(TINY_OVERRIDES + ["--steps", "1", "--warmup", "0"])
-    result = load_benchmark("train_speed").main(TINY_OVERRIDES + ["schedule.n_samples=8", "schedule.n_importance=8",
-                                                                  "--steps", "2", "--warmup", "0", "--rays", "64"])
+    (result,) = load_benchmark("train_speed").main(TINY_OVERRIDES + ["schedule.n_samples=8", "schedule.n_importance=8",
+                                                                     "--steps", "2", "--warmup", "0", "--rays", "64"])
     rows = json_lines(capsys.readouterr().out)
     assert rows[0]["scene"] == "analytic_room" and rows[0]["prior_vs_gt_deg"] < 0.05
     assert any(r.get("position_input") is False for r in rows)
