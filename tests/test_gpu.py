@@ -1,0 +1,68 @@
+"""The GPU path: every ablation row trains 20 steps on CUDA with every batch tensor and parameter on the
+device, the bf16 fast path agrees with the exact fp32 path there, and peak memory is reported.
+Skipped where CUDA is absent (run on a GPU machine with `python -m pytest -m gpu -s`)."""
+
+from __future__ import annotations
+
+import copy
+
+import lightning as L
+import pytest
+import torch
+
+from conftest import compose_config
+from ncsdf.train import build
+
+pytestmark = [pytest.mark.gpu, pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")]
+
+ROWS = ("mlp_baseline", "grid_baseline", "hybrid", "mlp_ips", "hybrid_ips", "ours")
+
+
+class DeviceCheck(L.Callback):
+    """Asserts at every step that the batch and every parameter live on the CUDA device."""
+
+    def __init__(self) -> None:
+        self.steps = 0
+
+    def on_train_batch_start(self, trainer, pl_module, batch, batch_idx) -> None:
+        for key, value in batch.items():
+            if torch.is_tensor(value):
+                assert value.device.type == "cuda", f"batch[{key!r}] is on {value.device}"
+        for name, param in pl_module.named_parameters():
+            assert param.device.type == "cuda", f"{name} is on {param.device}"
+        self.steps += 1
+
+
+@pytest.mark.parametrize("row", ROWS)
+@pytest.mark.parametrize("precision", ["fp32", "bf16"])
+def test_each_row_trains_on_the_gpu(row, precision, tmp_path, capsys):
+    cfg = compose_config([f"+row={row}", "dataset=analytic/tiny", "schedule=smoke", "schedule.max_steps=20",
+                          "schedule.stage2_start=10", "schedule.val_every=20", "schedule.mesh_resolution=64",
+                          f"hidden_precision={precision}", "trainer.accelerator=gpu", "trainer.enable_progress_bar=false",
+                          "logger=csv", f"run_dir={tmp_path}", "eval.settings.num_surface_points=20000"])
+    torch.cuda.reset_peak_memory_stats()
+    trainer, system, datamodule = build(cfg, tmp_path)
+    check = DeviceCheck()
+    trainer.callbacks.append(check)
+    trainer.fit(system, datamodule=datamodule)
+    assert check.steps == 20
+    assert (tmp_path / "mesh.ply").is_file() and (tmp_path / "metrics.json").is_file()
+    with capsys.disabled():
+        print(f"\n{row} {precision}: peak GPU memory {torch.cuda.max_memory_allocated() / 2**20:.0f} MiB")
+
+
+def test_bf16_matches_fp32_on_the_gpu():
+    from ncsdf.models.hybrid import HybridGeometry
+
+    torch.manual_seed(0)
+    exact = HybridGeometry(hidden_dim=128, max_resolution=64).cuda()
+    fast = copy.deepcopy(exact)
+    for m in fast.modules():
+        if hasattr(m, "hidden_precision"):
+            m.hidden_precision = "bf16"
+    x = torch.rand(65536, 3, device="cuda") * 1.6 - 0.8
+    s0, f0, g0 = exact.sdf_and_gradient(x, create_graph=False)
+    s1, f1, g1 = fast.sdf_and_gradient(x, create_graph=False)
+    assert float((s1 - s0).norm() / s0.norm()) < 0.03 and float((g1 - g0).norm() / g0.norm()) < 0.03
+    angle = torch.rad2deg(torch.acos(torch.nn.functional.cosine_similarity(g1, g0, dim=-1).clamp(-1, 1)))
+    assert float(angle.mean()) < 1.0
