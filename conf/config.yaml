@@ -11,6 +11,7 @@ defaults:
   - logger: csv
 
 seed: 0
+hidden_precision: fp32   # fp32 (exact) | bf16: hidden layers of every MLP under bf16 autocast (AMX CPUs, GPUs)
 flush_denormals: true   # CPU: subnormal floats as zero (a trained model steps 1.2-1.4x faster); see ncsdf/utils/numerics.py
 ckpt_path: null          # resume from a checkpoint (e.g. <run>/checkpoints/last.ckpt)
 output_root: outputs
@@ -28,6 +29,7 @@ system:
     hidden_dim: 256        # size=cpu narrows it
     num_layers: 4          # paper 4.1: colour MLP with 4 hidden layers
     view_frequencies: 4
+    hidden_precision: ${hidden_precision}
   variance:
     _target_: ncsdf.models.variance.Variance
     init_inv_s: 20.0       # NeuS init (exp(10 * 0.3))
@@ -50,7 +52,7 @@ callbacks:
     _target_: ncsdf.callbacks.mesh_export.MeshExport
     resolution: ${schedule.mesh_resolution}
     every_n_steps: 0       # >0: also write meshes/step_XXXXXX.ply every k steps
-    sparse: false          # evaluate the SDF only near the surface (same mesh; faster at high resolution)
+    sparse: true           # SDF evaluated only near the surface: the dense mesh, 2.5x (160^3) to 11x (512^3) faster; false: dense
     evaluate: ${oc.select:eval,null}   # the eval group scores the final mesh; ~eval skips it
 
 trainer:

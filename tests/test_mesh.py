@@ -29,15 +29,16 @@ def test_sparse_grid_gives_the_dense_mesh_and_evaluates_fewer_points():
     def rippled_sphere(p):
         return 0.5 - p.norm(dim=-1, keepdim=True) + 0.05 * torch.sin(8 * p[..., :1])
 
-    dense = extract_mesh(rippled_sphere, 97, progress=False)
-    sparse = extract_mesh(rippled_sphere, 97, progress=False, sparse=True, chunk=4096)
-    assert len(dense.faces) > 1000
-    assert np.array_equal(dense.faces, sparse.faces) and np.array_equal(dense.vertices, sparse.vertices)
+    for resolution in (97, 100):  # whole blocks, and a grid padded to whole blocks
+        dense = extract_mesh(rippled_sphere, resolution, progress=False)
+        sparse = extract_mesh(rippled_sphere, resolution, progress=False, sparse=True, chunk=4096)
+        assert len(dense.faces) > 1000
+        assert np.array_equal(dense.faces, sparse.faces) and np.array_equal(dense.vertices, sparse.vertices)
     _, share = sparse_sdf_grid(rippled_sphere, 129, progress=False)
     assert share < 0.5
 
 
-def test_sparse_grid_keeps_every_zero_crossing_of_a_thin_shell():
+def test_sparse_grid_is_exact_at_every_zero_crossing_of_a_thin_shell():
     """A 1.5-cell-thick shell: blocks without a crossing must not hide it (their corners are far)."""
     from ncsdf.mesh.extract import evaluate_sdf_grid, sparse_sdf_grid
 
@@ -47,3 +48,10 @@ def test_sparse_grid_keeps_every_zero_crossing_of_a_thin_shell():
     dense = evaluate_sdf_grid(shell, 81, progress=False)
     sparse, _ = sparse_sdf_grid(shell, 81, progress=False)
     assert np.array_equal(np.sign(dense), np.sign(sparse))
+    sign = dense > 0
+    corners = [sign[i:80 + i, j:80 + j, k:80 + k] for i in (0, 1) for j in (0, 1) for k in (0, 1)]
+    crossing = np.argwhere(np.any(corners, axis=0) & ~np.all(corners, axis=0))
+    assert len(crossing) > 1000
+    for offset in np.ndindex(2, 2, 2):  # every corner of every crossing cell holds the exact value
+        c = crossing + offset
+        assert np.array_equal(sparse[c[:, 0], c[:, 1], c[:, 2]], dense[c[:, 0], c[:, 1], c[:, 2]])

@@ -22,7 +22,7 @@ class MeshExport(L.Callback):
     with a JSON sidecar: step, training seconds, resolution), and hands the final mesh to `evaluate`
     (the `eval` config group; null skips evaluation)."""
 
-    def __init__(self, resolution: int = 160, every_n_steps: int = 0, chunk: int = 65536, sparse: bool = False,
+    def __init__(self, resolution: int = 160, every_n_steps: int = 0, chunk: int = 65536, sparse: bool = True,
                  evaluate: Evaluate | None = None) -> None:
         self.resolution = resolution
         self.sparse = sparse

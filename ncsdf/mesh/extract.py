@@ -33,6 +33,37 @@ def evaluate_sdf_grid(
     return out
 
 
+def _evaluate(sdf_fn, points: torch.Tensor, chunk: int) -> torch.Tensor:
+    flat = points.reshape(-1, 3)
+    values = [sdf_fn(c).reshape(-1).float() for c in flat.split(chunk)]
+    return torch.cat(values).reshape(points.shape[:-1])
+
+
+def _cube_points(origin: torch.Tensor, axis: torch.Tensor, stride: int, count: int):
+    """Lattice indices origin + k * stride (k < count) per cube origin (P, 3): index arrays (P, c, c, c)
+    and their coordinates (P, c, c, c, 3)."""
+    k = torch.arange(count, device=origin.device) * stride
+    idx = origin[:, None, :] + k[None, :, None]  # (P, c, 3)
+    shape = (-1, count, count, count)
+    ix = idx[:, :, None, None, 0].expand(shape)
+    iy = idx[:, None, :, None, 1].expand(shape)
+    iz = idx[:, None, None, :, 2].expand(shape)
+    return (ix, iy, iz), torch.stack([axis[ix], axis[iy], axis[iz]], dim=-1)
+
+
+def _kept(values: torch.Tensor, threshold: float) -> torch.Tensor:
+    """(P, m+1, m+1, m+1) corner values -> (P, m, m, m): cubes whose smallest corner |sdf| <= threshold."""
+    a = values.abs()
+    n = a.shape[1] - 1
+    corners = [a[:, i:n + i, j:n + j, k:n + k] for i in (0, 1) for j in (0, 1) for k in (0, 1)]
+    return torch.stack(corners).amin(0) <= threshold
+
+
+def _upsample(values: torch.Tensor, size: int) -> torch.Tensor:
+    """Trilinear interpolation of (P, m+1, m+1, m+1) lattice values to (P, size, size, size) points."""
+    return torch.nn.functional.interpolate(values[:, None], size=(size,) * 3, mode="trilinear", align_corners=True)[:, 0]
+
+
 @torch.no_grad()
 def sparse_sdf_grid(
     sdf_fn: Callable[[torch.Tensor], torch.Tensor],
@@ -42,69 +73,73 @@ def sparse_sdf_grid(
     device: torch.device | str = "cpu",
     progress: bool = True,
     block: int = 8,
+    sub_block: int = 2,
     lipschitz: float = 2.0,
 ) -> tuple[np.ndarray, float]:
-    """The grid of `evaluate_sdf_grid`, exact wherever marching cubes can see the surface, coarse elsewhere.
+    """The SDF grid of `evaluate_sdf_grid`, exact wherever it has a zero crossing, sign-correct elsewhere.
 
-    The grid's cells are cut into blocks of `block`^3 cells; the SDF is evaluated at the block corners,
-    and a block is evaluated densely unless every corner's |sdf| exceeds `lipschitz` x (half the block
-    diagonal): with |grad sdf| <= lipschitz, such a block holds no zero crossing and all its points share
-    the corners' sign. Other blocks are filled with their corners' trilinear interpolation (the right sign,
-    no crossing), so marching cubes gives the dense grid's mesh. Returns the grid and the share of
-    points evaluated.
+    Coarse to fine: the SDF is evaluated at the corners of blocks of `block`^3 cells; a block whose
+    corners all have |sdf| above `lipschitz` x (half its diagonal) holds no zero crossing (as long as
+    |grad sdf| <= lipschitz), so all its points share its corners' sign and it is filled by trilinear
+    interpolation of them. Kept blocks are refined to `sub_block`^3 cells the same way, and kept
+    sub-blocks are evaluated at every grid point. Marching cubes then gives the dense grid's mesh.
+    Returns the grid and the share of grid points evaluated.
     """
-    axis = torch.linspace(-bound, bound, resolution, device=device)
+    if block % sub_block:
+        raise ValueError(f"block ({block}) must be a multiple of sub_block ({sub_block})")
     cells = resolution - 1
-    nb = -(-cells // block)  # blocks per axis; the last may be smaller
-    corner_index = torch.clamp(torch.arange(nb + 1, device=device) * block, max=cells)
-    ca = axis[corner_index]
-    corners = torch.stack(torch.meshgrid(ca, ca, ca, indexing="ij"), dim=-1).reshape(-1, 3)
-    corner_sdf = torch.cat([sdf_fn(c).reshape(-1) for c in corners.split(chunk)]).reshape(nb + 1, nb + 1, nb + 1).float()
-    # Coarse fill: trilinear interpolation of the corner grid at every fine point (sign-correct off the surface).
-    fine_pos = torch.arange(resolution, device=device, dtype=torch.float32)
-    block_of = torch.clamp(torch.div(fine_pos, block, rounding_mode="floor").long(), max=nb - 1)
-    lo, hi = corner_index[block_of].float(), corner_index[block_of + 1].float()
-    frac = (fine_pos - lo) / (hi - lo)
-    grid = corner_sdf
-    for dim in range(3):  # separable linear interpolation along x, y, z
-        g0, g1 = grid.index_select(dim, block_of), grid.index_select(dim, block_of + 1)
-        shape = [1, 1, 1]
-        shape[dim] = resolution
-        grid = g0 + (g1 - g0) * frac.reshape(shape)
-    out = grid.cpu().numpy().astype(np.float32)
     spacing = 2.0 * bound / cells
-    threshold = lipschitz * 0.5 * math.sqrt(3.0) * block * spacing
-    c = corner_sdf.abs()
-    corner_min = torch.stack([c[i:i + nb, j:j + nb, k:k + nb] for i in (0, 1) for j in (0, 1) for k in (0, 1)]).amin(0)
-    active = (corner_min <= threshold).nonzero().cpu().numpy()
-    evaluated = 0
-    pending: list[tuple[tuple[slice, slice, slice], torch.Tensor]] = []
-    pending_points = 0
+    nb = -(-cells // block)
+    padded = nb * block + 1  # the grid extended past +bound to whole blocks, cropped at the end
+    axis = -bound + spacing * torch.arange(padded, device=device, dtype=torch.float32)
+    axis[:resolution] = torch.linspace(-bound, bound, resolution, device=device)  # the dense grid's coordinates
+    half_diagonal = 0.5 * math.sqrt(3.0) * spacing
+    # Level 1: block corners; the whole grid filled by their trilinear interpolation.
+    origin = torch.zeros(1, 3, dtype=torch.long, device=device)
+    _, points = _cube_points(origin, axis, block, nb + 1)
+    corners = _evaluate(sdf_fn, points, chunk)
+    grid = _upsample(corners, padded)[0].cpu().numpy()
+    exact = np.zeros(grid.shape, dtype=bool)
+    exact[::block, ::block, ::block] = True
+    grid[::block, ::block, ::block] = corners[0].cpu().numpy()
+    kept_blocks = _kept(corners, lipschitz * half_diagonal * block)[0].nonzero() * block  # (P, 3) origins
+    axis_np = axis.cpu().numpy()
 
-    def flush() -> None:
-        nonlocal pending_points
-        if not pending:
-            return
-        values = torch.cat([sdf_fn(p).reshape(-1) for p in torch.cat([pts for _, pts in pending]).split(chunk)])
-        values = values.float().cpu().numpy()
-        start = 0
-        for sl, pts in pending:
-            shape = (sl[0].stop - sl[0].start, sl[1].stop - sl[1].start, sl[2].stop - sl[2].start)
-            out[sl] = values[start:start + pts.shape[0]].reshape(shape)
-            start += pts.shape[0]
-        pending.clear()
-        pending_points = 0
+    def evaluate_points(needed: np.ndarray, desc: str) -> int:
+        """Evaluate the SDF at every grid point marked in `needed` that is not exact yet."""
+        index = np.nonzero(needed & ~exact)
+        for start in tqdm(range(0, len(index[0]), chunk), desc=desc, disable=not progress, leave=False):
+            sl = tuple(ix[start:start + chunk] for ix in index)
+            pts = torch.from_numpy(np.stack([axis_np[ix] for ix in sl], axis=-1)).to(device)
+            grid[sl] = sdf_fn(pts).reshape(-1).float().cpu().numpy()
+        exact[index] = True
+        return len(index[0])
 
-    for bx, by, bz in tqdm(active, desc="SDF blocks", disable=not progress, leave=False):
-        sl = tuple(slice(int(b) * block, min(int(b) * block + block, cells) + 1) for b in (bx, by, bz))
-        pts = torch.stack(torch.meshgrid(axis[sl[0]], axis[sl[1]], axis[sl[2]], indexing="ij"), dim=-1).reshape(-1, 3)
-        pending.append((sl, pts))
-        pending_points += pts.shape[0]
-        evaluated += pts.shape[0]
-        if pending_points >= chunk:
-            flush()
-    flush()
-    return out, (evaluated + corners.shape[0]) / resolution**3
+    def mark(origins: torch.Tensor, stride: int, count: int) -> np.ndarray:
+        needed = np.zeros(grid.shape, dtype=bool)
+        for part in origins.split(65536):
+            (ix, iy, iz), _ = _cube_points(part, axis, stride, count)
+            needed[ix.cpu().numpy(), iy.cpu().numpy(), iz.cpu().numpy()] = True
+        return needed
+
+    # Level 2: sub-block corners in kept blocks (each point once); each kept block refilled from them.
+    m = block // sub_block
+    evaluated = corners.numel() + evaluate_points(mark(kept_blocks, sub_block, m + 1), "SDF blocks")
+    kept_subs = []
+    for origins in kept_blocks.split(max(1, chunk // (block + 1) ** 3)):
+        (sx, sy, sz), _ = _cube_points(origins, axis, sub_block, m + 1)
+        values = torch.from_numpy(grid[sx.cpu().numpy(), sy.cpu().numpy(), sz.cpu().numpy()]).to(device)
+        (ix, iy, iz), _ = _cube_points(origins, axis, 1, block + 1)
+        ix, iy, iz = ix.cpu().numpy(), iy.cpu().numpy(), iz.cpu().numpy()
+        fill = _upsample(values, block + 1).cpu().numpy()
+        keep = ~exact[ix, iy, iz]
+        grid[ix[keep], iy[keep], iz[keep]] = fill[keep]
+        sub = _kept(values, lipschitz * half_diagonal * sub_block).nonzero()  # (Q, 4): block, i, j, k
+        kept_subs.append(origins[sub[:, 0]] + sub[:, 1:] * sub_block)
+    # Level 3: every grid point of the kept sub-blocks (each point once).
+    kept_subs = torch.cat(kept_subs) if kept_subs else origin[:0]
+    evaluated += evaluate_points(mark(kept_subs, 1, sub_block + 1), "SDF cells")
+    return np.ascontiguousarray(grid[:resolution, :resolution, :resolution]), evaluated / resolution**3
 
 
 def to_world(mesh: trimesh.Trimesh, scale_mat: np.ndarray) -> trimesh.Trimesh:
