@@ -54,7 +54,7 @@ def device_name() -> str:
     return f"{platform.processor() or platform.machine()} CPU, {torch.get_num_threads()} threads"
 
 
-ROWS = ("mlp_baseline", "grid_baseline", "hybrid", "mlp_ips", "hybrid_ips", "ours")
+ROWS = ("mlp_baseline", "grid_baseline", "hybrid", "mlp_ips", "hybrid_ips", "ours", "ours_paper")
 
 
 def time_config(overrides: list[str], steps: int, warmup: int) -> dict:

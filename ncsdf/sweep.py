@@ -1,4 +1,4 @@
-"""Hydra callback that writes a summary table of a multirun: one row per job from its metrics.json."""
+"""Hydra callback that writes a multirun's summary: per method over seeds (ncsdf/tables.py) and per job."""
 
 from __future__ import annotations
 
@@ -26,12 +26,14 @@ def _overrides(job: Path) -> list[str]:
 def collect(sweep_dir: Path) -> list[dict]:
     """One row per job directory of a sweep: the overrides that differ between jobs, and the job's
     metrics (blank if it failed)."""
-    jobs = sorted((p for p in sweep_dir.iterdir() if p.is_dir() and (p / ".hydra").is_dir()), key=lambda p: p.name)
+    # Job folders may nest: an override value with a slash (dataset=analytic/tiny) splits the folder name.
+    jobs = sorted((p.parent for p in sweep_dir.rglob(".hydra") if p.is_dir() and p.parent != sweep_dir),
+                  key=lambda p: str(p.relative_to(sweep_dir)))
     overrides = {job: _overrides(job) for job in jobs}
     common = set.intersection(*(set(o) for o in overrides.values())) if overrides else set()
     rows = []
     for job in jobs:
-        row = {"job": job.name, "overrides": " ".join(o for o in overrides[job] if o not in common)}
+        row = {"job": str(job.relative_to(sweep_dir)), "overrides": " ".join(o for o in overrides[job] if o not in common)}
         metrics_file = job / METRICS
         metrics = json.loads(metrics_file.read_text()) if metrics_file.is_file() else {}
         info_file = mesh_info_path(job / MESH)
@@ -43,10 +45,16 @@ def collect(sweep_dir: Path) -> list[dict]:
 
 
 def write_summary(sweep_dir: Path) -> Path | None:
+    """summary.md (per method: mean ± std over seeds, paired effects; then one row per job),
+    summary.csv (per method) and jobs.csv (per job)."""
+    from ncsdf.tables import find_runs, summary
+
     rows = collect(sweep_dir)
     if not rows:
         return None
-    with (sweep_dir / "summary.csv").open("w", newline="") as f:
+    runs = find_runs([sweep_dir])
+    (sweep_dir / "summary.csv").write_text(summary(runs, fmt="csv").split("\n\n")[0])
+    with (sweep_dir / "jobs.csv").open("w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
@@ -54,13 +62,13 @@ def write_summary(sweep_dir: Path) -> Path | None:
     header = "| job | overrides | " + " | ".join(COLUMNS) + " | train s |"
     lines = [header, "|" + "---|" * (len(COLUMNS) + 3)]
     lines += ["| " + " | ".join([r["job"], r["overrides"]] + [fmt(r[k]) for k in COLUMNS] + [fmt(r["train_seconds"])]) + " |" for r in rows]
-    (sweep_dir / "summary.md").write_text("\n".join(lines) + "\n")
+    (sweep_dir / "summary.md").write_text(summary(runs) + "\nJobs:\n\n" + "\n".join(lines) + "\n")
     log.info("sweep summary: %s", sweep_dir / "summary.md")
     return sweep_dir / "summary.md"
 
 
 class SweepSummary(Callback):
-    """Writes `<sweep dir>/summary.csv` and `summary.md` when a multirun ends."""
+    """Writes `<sweep dir>/summary.md`, `summary.csv` and `jobs.csv` when a multirun ends."""
 
     def on_multirun_end(self, config: DictConfig, **kwargs) -> None:
         write_summary(Path(config.hydra.sweep.dir))

@@ -52,7 +52,13 @@ ROWS = {
     "mlp_ips": ("mlp", "InformativePixelSampler", "NeuSSystem"),
     "hybrid_ips": ("hybrid", "InformativePixelSampler", "NeuSSystem"),
     "ours": ("hybrid", "InformativePixelSampler", "NCSDFSystem"),
+    "ours_paper": ("hybrid", "InformativePixelSampler", "NCSDFSystem"),
 }
+
+
+def test_ours_paper_row_is_ours_without_the_texture_gate():
+    assert compose_config(["+row=ours"]).system.texture_gate == 0.2
+    assert compose_config(["+row=ours_paper"]).system.texture_gate is None
 
 
 @pytest.mark.parametrize("row", sorted(ROWS))

@@ -25,7 +25,8 @@ def test_tiny_multirun_writes_jobs_and_summary(tmp_path):
     for job in jobs:
         assert (sweep_dir / job / "mesh.ply").is_file()
         assert (sweep_dir / job / "metrics.json").is_file()
-    rows = list(csv.DictReader((sweep_dir / "summary.csv").open()))
+    rows = list(csv.DictReader((sweep_dir / "jobs.csv").open()))
     assert [r["overrides"] for r in rows] == ["+row=mlp_baseline", "+row=ours"]
     assert all(r["fscore"] != "" for r in rows)
-    assert "| job | overrides |" in (sweep_dir / "summary.md").read_text()
+    summary = (sweep_dir / "summary.md").read_text()
+    assert "| job | overrides |" in summary and "| MLP(baseline) |" in summary and "| Ours |" in summary
