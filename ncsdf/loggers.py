@@ -31,6 +31,22 @@ def resolve_wandb_mode(mode: str) -> str:
     return mode
 
 
+def hydra_run_identity() -> tuple[str | None, str | None]:
+    """(group, name) of the current Hydra job: in a multirun the sweep directory groups its jobs and each
+    job is named by its ablation row and seed (e.g. `hybrid-ips-s1`); (None, None) outside a multirun."""
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    if not HydraConfig.initialized() or HydraConfig.get().mode != RunMode.MULTIRUN:
+        return None, None
+    hc = HydraConfig.get()
+    overrides = {o.lstrip("+").split("=", 1)[0]: o.split("=", 1)[1] for o in hc.overrides.task if "=" in o}
+    parts = [overrides.get("row", f"job{hc.job.num}").replace("_", "-")]
+    if "seed" in overrides:
+        parts.append(f"s{overrides['seed']}")
+    return Path(hc.sweep.dir).as_posix(), "-".join(parts)
+
+
 def wandb_logger(
     save_dir: str,
     project: str = "ncsdf",
@@ -41,10 +57,13 @@ def wandb_logger(
     config: dict | None = None,
 ):
     """A Lightning WandbLogger in offline mode unless the user is logged in (sync later with
-    `wandb sync <run dir>/wandb/offline-run-*`)."""
+    `wandb sync <run dir>/wandb/offline-run-*`). In a multirun, `group` and `name` default to the
+    sweep and the job's row and seed (`hydra_run_identity`)."""
     import wandb
     from lightning.pytorch.loggers import WandbLogger
 
+    auto_group, auto_name = hydra_run_identity()
+    group, name = group or auto_group, name or auto_name
     resolved = resolve_wandb_mode(mode)
     if resolved == "offline":
         log.info("wandb: offline mode (not logged in); sync later with `wandb sync %s/wandb/offline-run-*`", save_dir)
@@ -89,3 +108,13 @@ def log_eval_metrics(loggers, payload: dict, step: int) -> None:
             columns = ["run", "scene", "protocol", "threshold"] + keys
             row = [payload.get("run"), payload.get("scene"), payload["protocol"], payload["threshold"]]
             logger.experiment.log({"eval/table": wandb.Table(columns=columns, data=[row + [payload[k] for k in keys]])})
+
+
+def log_sweep_table(project: str, group: str, header: list[str], rows: list[list], mode: str = "auto") -> None:
+    """The sweep's method table as a wandb Table in a `summary` run of the sweep's group."""
+    import wandb
+
+    run = wandb.init(project=project, group=group, name="summary", job_type="summary", mode=resolve_wandb_mode(mode),
+                     reinit=True, settings=wandb.Settings(init_timeout=60, silent=True))
+    run.log({"sweep/summary": wandb.Table(columns=header, data=rows)})
+    run.finish()

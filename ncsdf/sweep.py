@@ -71,4 +71,13 @@ class SweepSummary(Callback):
     """Writes `<sweep dir>/summary.md`, `summary.csv` and `jobs.csv` when a multirun ends."""
 
     def on_multirun_end(self, config: DictConfig, **kwargs) -> None:
-        write_summary(Path(config.hydra.sweep.dir))
+        sweep_dir = Path(config.hydra.sweep.dir)
+        write_summary(sweep_dir)
+        wandb_cfg = (config.get("logger") or {}).get("wandb")
+        if wandb_cfg is not None and (sweep_dir / "summary.csv").is_file():
+            from ncsdf.loggers import log_sweep_table
+            from ncsdf.tables import find_runs, group_runs, method_rows
+
+            header, rows = method_rows(group_runs(find_runs([sweep_dir])))
+            log_sweep_table(wandb_cfg.get("project", "ncsdf"), sweep_dir.as_posix(), header, rows,
+                            wandb_cfg.get("mode", "auto"))

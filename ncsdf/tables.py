@@ -169,15 +169,24 @@ def render(rows: list[list[str]], header: list[str], fmt: str) -> str:
     return "\n".join(lines + ["| " + " | ".join(r) + " |" for r in rows]) + "\n"
 
 
-def method_table(groups: dict[str, Group], fmt: str = "md") -> str:
-    """One row per method: mean ± std of every metric over its runs, n, and its failed runs."""
-    header = ["method"] + list(METRICS_SHOWN) + ["n", "failed"]
+def method_rows(groups: dict[str, Group]) -> tuple[list[str], list[list]]:
+    """(header, rows) of the method table as numbers: name, mean and std of every metric, n, failed runs."""
+    header = ["method"] + [f"{m}_{s}" for m in METRICS_SHOWN for s in ("mean", "std")] + ["n", "failed"]
     rows = []
     for key, group in groups.items():
-        cells = [_cell(*group.stat(m)[:2], fmt) for m in METRICS_SHOWN]
+        numbers = [v for m in METRICS_SHOWN for v in group.stat(m)[:2]]
         failed = ", ".join(f"{r.path.name}: {r.error}" for r in group.failed) or "-"
-        rows.append([_name(key)] + cells + [str(len(group.finished)), failed])
-    return render(rows, header, fmt)
+        rows.append([_name(key)] + numbers + [len(group.finished), failed])
+    return header, rows
+
+
+def method_table(groups: dict[str, Group], fmt: str = "md") -> str:
+    """One row per method: mean ± std of every metric over its runs, n, and its failed runs."""
+    _, numeric = method_rows(groups)
+    k = len(METRICS_SHOWN)
+    rows = [[r[0]] + [_cell(r[1 + 2 * i], r[2 + 2 * i], fmt) for i in range(k)] + [str(r[1 + 2 * k]), r[2 + 2 * k]]
+            for r in numeric]
+    return render(rows, ["method"] + list(METRICS_SHOWN) + ["n", "failed"], fmt)
 
 
 def effects_table(groups: dict[str, Group], metric: str = "fscore", fmt: str = "md") -> str:

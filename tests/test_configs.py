@@ -71,7 +71,7 @@ def test_each_ablation_row_selects_its_three_designs(row):
     assert ("stage2_start" in cfg.system) == (system == "NCSDFSystem")
 
 
-def test_ablation_experiment_sweeps_the_six_rows():
+def test_ablation_experiment_sweeps_the_seven_rows():
     cfg = OmegaConf.load(CONF_DIR / "experiment" / "ablation.yaml")
     assert set(cfg.hydra.sweeper.params["+row"].split(",")) == set(ROWS)
 

@@ -86,3 +86,57 @@ def test_sweep_summary_has_the_method_table_and_the_jobs(sweep):
     assert "| Ours | " in text and "Ours - Hybrid+IPS" in text and "| job | overrides |" in text
     assert (sweep / "summary.csv").read_text().splitlines()[0].startswith("method,")
     assert len((sweep / "jobs.csv").read_text().splitlines()) == 1 + 9
+
+
+def test_sweep_logs_its_table_to_wandb_in_the_sweeps_group(sweep, monkeypatch):
+    import wandb
+    from omegaconf import OmegaConf
+
+    from ncsdf.sweep import SweepSummary
+
+    calls = {}
+
+    class FakeRun:
+        def log(self, data):
+            calls["log"] = data
+
+        def finish(self):
+            calls["finished"] = True
+
+    def fake_init(**kwargs):
+        calls["init"] = kwargs
+        return FakeRun()
+
+    monkeypatch.setattr(wandb, "init", fake_init)
+    config = OmegaConf.create({"hydra": {"sweep": {"dir": str(sweep)}},
+                               "logger": {"wandb": {"project": "p", "mode": "disabled"}}})
+    SweepSummary().on_multirun_end(config)
+    assert calls["init"]["group"] == sweep.as_posix() and calls["init"]["name"] == "summary"
+    table = calls["log"]["sweep/summary"]
+    assert table.columns[:3] == ["method", "acc_mean", "acc_std"] and calls["finished"]
+    ours = next(row for row in table.data if row[0] == "Ours")
+    assert ours[table.columns.index("fscore_mean")] == pytest.approx(statistics.fmean([0.60, 0.58, 0.64]))
+    assert (sweep / "summary.md").is_file()
+
+
+def test_multirun_jobs_are_grouped_by_sweep_and_named_by_row_and_seed(tmp_path):
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+    from omegaconf import OmegaConf
+
+    from conftest import CONF_DIR
+    from hydra import compose, initialize_config_dir
+    from ncsdf.loggers import hydra_run_identity
+
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose("config", overrides=["+row=hybrid_ips", "seed=2"], return_hydra_config=True)
+    assert hydra_run_identity() == (None, None)  # outside a multirun
+    OmegaConf.set_struct(cfg, False)
+    cfg.hydra.mode = RunMode.MULTIRUN
+    cfg.hydra.sweep.dir = str(tmp_path / "sweep")
+    cfg.hydra.job.num = 4
+    HydraConfig.instance().set_config(cfg)
+    try:
+        assert hydra_run_identity() == ((tmp_path / "sweep").as_posix(), "hybrid-ips-s2")
+    finally:
+        HydraConfig.instance().cfg = None
