@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 import sys
 from pathlib import Path
 
 import lightning as L
+import torch
 from hydra.utils import instantiate
 from lightning.pytorch.callbacks import LearningRateMonitor, ModelCheckpoint
 from omegaconf import DictConfig, OmegaConf
@@ -29,6 +31,24 @@ def resolve_run_dir(cfg: DictConfig) -> Path:
     if HydraConfig.initialized():
         return Path(HydraConfig.get().runtime.output_dir)
     return Path(cfg.run_dir)
+
+
+def job_threads(setting: int | str | None) -> int | None:
+    """Torch threads for this job: an int as given; `auto` (or null) gives cores / parallel jobs under the
+    joblib launcher (`hydra/launcher=parallel`), else None (torch's default: all cores)."""
+    if setting not in (None, "auto"):
+        return int(setting)
+    from hydra.core.hydra_config import HydraConfig
+
+    if not HydraConfig.initialized():
+        return None
+    launcher = HydraConfig.get().launcher
+    if "joblib" not in str(launcher.get("_target_", "")).lower():
+        return None
+    cores = os.cpu_count() or 1
+    n_jobs = int(launcher.get("n_jobs") or 1)
+    n_jobs = cores if n_jobs <= 0 else n_jobs
+    return max(1, cores // n_jobs)
 
 
 def build_loggers(cfg: DictConfig, run_dir: Path) -> list:
@@ -80,6 +100,10 @@ def run(cfg: DictConfig) -> float | None:
         (run_dir / rd.CONFIG).write_text(OmegaConf.to_yaml(cfg, resolve=True))
         L.seed_everything(cfg.seed, workers=True)
         flush_denormals(bool(cfg.get("flush_denormals", True)))
+        threads = job_threads(cfg.get("threads"))
+        if threads is not None:
+            torch.set_num_threads(threads)
+            log.info("torch threads: %d", threads)
         finish_wandb_runs()  # never log into a run left open by an earlier job of this process
         trainer, system, datamodule = build(cfg, run_dir)
         trainer.fit(system, datamodule=datamodule, ckpt_path=cfg.ckpt_path)
