@@ -8,38 +8,29 @@ import logging
 from pathlib import Path
 
 from hydra.experimental.callback import Callback
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from ncsdf.eval.report import COLUMNS as METRIC_COLUMNS
-from ncsdf.run_dir import MESH, METRICS, mesh_info_path
+from ncsdf.run_dir import MESH, mesh_info_path
+from ncsdf.tables import find_runs, summary
 
 log = logging.getLogger(__name__)
 
 COLUMNS = tuple(key for key, _ in METRIC_COLUMNS)
 
 
-def _overrides(job: Path) -> list[str]:
-    path = job / ".hydra" / "overrides.yaml"
-    return [str(o) for o in OmegaConf.load(path)] if path.is_file() else []
-
-
 def collect(sweep_dir: Path) -> list[dict]:
     """One row per job directory of a sweep: the overrides that differ between jobs, and the job's
     metrics (blank if it failed)."""
-    # Job folders may nest: an override value with a slash (dataset=analytic/tiny) splits the folder name.
-    jobs = sorted((p.parent for p in sweep_dir.rglob(".hydra") if p.is_dir() and p.parent != sweep_dir),
-                  key=lambda p: str(p.relative_to(sweep_dir)))
-    overrides = {job: _overrides(job) for job in jobs}
-    common = set.intersection(*(set(o) for o in overrides.values())) if overrides else set()
+    runs = find_runs([sweep_dir])
+    common = set.intersection(*(set(r.overrides) for r in runs)) if runs else set()
     rows = []
-    for job in jobs:
-        row = {"job": str(job.relative_to(sweep_dir)), "overrides": " ".join(o for o in overrides[job] if o not in common)}
-        metrics_file = job / METRICS
-        metrics = json.loads(metrics_file.read_text()) if metrics_file.is_file() else {}
-        info_file = mesh_info_path(job / MESH)
-        info = json.loads(info_file.read_text()) if info_file.is_file() else {}
-        row.update({k: metrics.get(k, "") for k in COLUMNS})
-        row["train_seconds"] = info.get("train_seconds", "")
+    for run in runs:
+        row = {"job": str(run.path.relative_to(sweep_dir)),
+               "overrides": " ".join(o for o in run.overrides if o not in common)}
+        row.update({k: (run.metrics or {}).get(k, "") for k in COLUMNS})
+        info_file = mesh_info_path(run.path / MESH)
+        row["train_seconds"] = json.loads(info_file.read_text()).get("train_seconds", "") if info_file.is_file() else ""
         rows.append(row)
     return rows
 
@@ -47,13 +38,11 @@ def collect(sweep_dir: Path) -> list[dict]:
 def write_summary(sweep_dir: Path) -> Path | None:
     """summary.md (per method: mean ± std over seeds, paired effects; then one row per job),
     summary.csv (per method) and jobs.csv (per job)."""
-    from ncsdf.tables import find_runs, summary
-
     rows = collect(sweep_dir)
     if not rows:
         return None
     runs = find_runs([sweep_dir])
-    (sweep_dir / "summary.csv").write_text(summary(runs, fmt="csv").split("\n\n")[0])
+    (sweep_dir / "summary.csv").write_text(summary(runs, fmt="csv"))
     with (sweep_dir / "jobs.csv").open("w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
@@ -76,7 +65,7 @@ class SweepSummary(Callback):
         wandb_cfg = (config.get("logger") or {}).get("wandb")
         if wandb_cfg is not None and (sweep_dir / "summary.csv").is_file():
             from ncsdf.loggers import log_sweep_table
-            from ncsdf.tables import find_runs, group_runs, method_rows
+            from ncsdf.tables import group_runs, method_rows
 
             header, rows = method_rows(group_runs(find_runs([sweep_dir])))
             log_sweep_table(wandb_cfg.get("project", "ncsdf"), sweep_dir.as_posix(), header, rows,

@@ -77,14 +77,15 @@ class Group:
         return statistics.fmean(values), statistics.stdev(values) if len(values) > 1 else math.nan, len(values)
 
 
-def _overrides(run: Path) -> list[str]:
+def read_overrides(run: Path) -> list[str]:
+    """The command-line overrides Hydra recorded for a run (empty outside a Hydra app)."""
     path = run / ".hydra" / "overrides.yaml"
     return [str(o) for o in OmegaConf.load(path)] if path.is_file() else []
 
 
 def read_run(run: Path) -> RunRecord:
     """A run directory as a record; a missing or errored metrics.json makes it a failed run."""
-    overrides = _overrides(run)
+    overrides = read_overrides(run)
     config = OmegaConf.load(run / CONFIG) if (run / CONFIG).is_file() else None
     row = next((o.split("=", 1)[1] for o in overrides if o.lstrip("+").startswith("row=")), None)
     seed = int(config.seed) if config is not None and "seed" in config else None
@@ -105,7 +106,8 @@ def read_run(run: Path) -> RunRecord:
 
 
 def find_runs(paths: list[Path]) -> list[RunRecord]:
-    """Every run directory at or below the given paths (a run holds `.hydra/` or `config_resolved.yaml`)."""
+    """Every run directory at or below the given paths (a run holds `.hydra/` or `config_resolved.yaml`); sweep
+    job folders may nest, since an override value with a slash (dataset=analytic/tiny) splits the folder name."""
     runs = []
     for path in paths:
         path = Path(path)
@@ -218,15 +220,18 @@ def scene_table(runs: list[RunRecord], by: str = "row", metric: str = "fscore", 
 
 
 def summary(runs: list[RunRecord], by: str = "row", fmt: str = "md") -> str:
-    """Method table, paired effects and (with several scenes) the per-scene table."""
+    """Method table, paired effects and (with several scenes) the per-scene table; `csv` gives the
+    method table alone (one table per file)."""
     groups = group_runs(runs, by)
     parts = [method_table(groups, fmt)]
+    if fmt == "csv":
+        return parts[0]
     effects = effects_table(groups, fmt=fmt)
     if effects:
         parts.append(effects)
     if len({r.scene for r in runs if r.metrics is not None}) > 1:
         parts.append(scene_table(runs, by, fmt=fmt))
-    return ("\n" if fmt != "csv" else "").join(parts)
+    return "\n".join(parts)
 
 
 def main(argv: list[str] | None = None) -> int:
