@@ -60,22 +60,21 @@ class NCSDFSystem(NeuSSystem):
         self.stage.fill_(stage)
         self.compensation.requires_grad_(stage >= 2)
 
-    def _sync_stage(self) -> None:
-        """Switch to stage 2 once `stage2_start` is reached; after a resume, re-apply the loaded stage."""
+    def _switch_if_due(self) -> None:
+        """Switch to stage 2 once `stage2_start` is reached."""
         if self.current_stage < 2 and self.global_step >= self.stage2_start:
             self.set_stage(2)
             log.info("stage 2 (normal compensation) from step %d", self.global_step)
             for logger in self.loggers:
                 logger.log_metrics({"train/stage_switch_step": float(self.global_step)}, step=self.global_step)
-        else:
-            self.set_stage(self.current_stage)
 
     def on_train_start(self) -> None:
-        self._sync_stage()
+        self.set_stage(self.current_stage)  # a resumed run: f_n trainable again if the checkpoint is in stage 2
+        self._switch_if_due()
 
     def on_train_batch_start(self, batch, batch_idx: int) -> None:
         super().on_train_batch_start(batch, batch_idx)
-        self._sync_stage()
+        self._switch_if_due()
 
     def _no_texture_message(self) -> str:
         return (
