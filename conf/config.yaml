@@ -42,6 +42,7 @@ system:
   up_sample_steps: ${schedule.up_sample_steps}
   lambda_n: 0.1            # paper 4.1
   lambda_e: 0.1            # paper 4.1
+  color_reduction: mean    # L1 mean over rays and channels (MonoSDF's code); ray_sum: per-ray L1 norm (NC-SDF eq. 13, NeuS)
   lr: ${schedule.lr}
   warmup_steps: ${schedule.warmup_steps}
   lr_final_ratio: ${schedule.lr_final_ratio}

@@ -1,4 +1,5 @@
 import math
+import pytest
 
 import torch
 
@@ -36,3 +37,11 @@ def test_warmup_cosine_schedule():
     assert math.isclose(warmup_cosine(10, 10, 110, 0.05), 1.0)
     assert math.isclose(warmup_cosine(60, 10, 110, 0.05), 0.05 + 0.95 * 0.5)
     assert math.isclose(warmup_cosine(500, 10, 110, 0.05), 0.05)
+
+
+def test_color_loss_ray_sum_is_the_per_ray_l1_norm():
+    pred, target = torch.zeros(2, 3), torch.tensor([[0.1, 0.2, 0.3], [0.0, 0.0, 0.6]])
+    assert math.isclose(color_loss(pred, target, "ray_sum").item(), 0.6, rel_tol=1e-6)
+    assert math.isclose(color_loss(pred, target, "mean").item(), 0.2, rel_tol=1e-6)
+    with pytest.raises(ValueError, match="ray_sum"):
+        color_loss(pred, target, "sum")

@@ -6,9 +6,21 @@ import torch
 import torch.nn.functional as F
 
 
-def color_loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-    """L_c: L1 between rendered and observed colours, mean over rays and channels."""
-    return (pred - target).abs().mean()
+COLOR_REDUCTIONS = ("mean", "ray_sum")
+
+
+def color_loss(pred: torch.Tensor, target: torch.Tensor, reduction: str = "mean") -> torch.Tensor:
+    """L_c: L1 between rendered and observed colours.
+
+    `mean`: over rays and channels (MonoSDF's code). `ray_sum`: summed over the channels of each ray,
+    then the mean over rays (NeuS's code; NC-SDF eq. 13's per-ray L1 norm), 3x `mean` for the same error.
+    """
+    error = (pred - target).abs()
+    if reduction == "mean":
+        return error.mean()
+    if reduction == "ray_sum":
+        return error.sum(-1).mean()
+    raise ValueError(f"colour loss reduction must be one of {COLOR_REDUCTIONS}, got {reduction!r}")
 
 
 def normal_loss_per_ray(pred: torch.Tensor, prior: torch.Tensor) -> torch.Tensor:

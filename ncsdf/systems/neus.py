@@ -16,7 +16,7 @@ from torch import nn
 from ncsdf.render.rays import near_far_from_box, world_to_camera
 from ncsdf.run_dir import VALIDATION
 from ncsdf.render.volume import SamplingConfig, render_rays
-from ncsdf.systems.losses import angle_deg, color_loss, eikonal_loss, normal_loss
+from ncsdf.systems.losses import COLOR_REDUCTIONS, angle_deg, color_loss, eikonal_loss, normal_loss
 from ncsdf.utils.images import depth_to_rgb, log_images, normal_to_rgb, save_png, to_uint8
 
 
@@ -45,6 +45,7 @@ class NeuSSystem(L.LightningModule):
         up_sample_steps: int = 4,
         lambda_n: float = 0.1,
         lambda_e: float = 0.1,
+        color_reduction: str = "mean",
         lr: float = 1e-3,
         warmup_steps: int = 500,
         lr_final_ratio: float = 0.05,
@@ -54,6 +55,8 @@ class NeuSSystem(L.LightningModule):
         max_nonfinite: int = 20,
     ) -> None:
         super().__init__()
+        if color_reduction not in COLOR_REDUCTIONS:
+            raise ValueError(f"system.color_reduction must be one of {COLOR_REDUCTIONS}, got {color_reduction!r}")
         self.save_hyperparameters(ignore=["geometry", "color", "variance", "compensation"])
         self.geometry = geometry
         self.color = color
@@ -102,7 +105,7 @@ class NeuSSystem(L.LightningModule):
         self.variance.set_progress(self.global_step, self.total_steps)
 
     def compute_losses(self, out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-        losses = {"color": color_loss(out["rgb"], batch["rgb"]), "eikonal": eikonal_loss(out["gradients"])}
+        losses = {"color": color_loss(out["rgb"], batch["rgb"], self.hparams.color_reduction), "eikonal": eikonal_loss(out["gradients"])}
         if self.hparams.lambda_n > 0:
             losses["normal"] = self.normal_term(out, batch)
         total = losses["color"] + self.hparams.lambda_e * losses["eikonal"]
