@@ -6,9 +6,14 @@ defaults:
   - geometry: hybrid          # the paper's full method by default: hybrid + ips + nc=on
   - sampler: ips
   - nc: "on"
+  - density: neus           # neus | volsdf: how SDF values become opacities
+  - depth: "off"            # on: MonoSDF's monocular depth loss
+  - prior_filter: none      # none | neuris: NeuRIS's image-consistency check of the normal prior
+  - method: ncsdf           # a paper's whole setting (conf/method/): ncsdf | neus | volsdf | monosdf_mlp | monosdf_grid | neuris
   - size: cpu               # how big: network widths (after geometry and nc, which it narrows)
   - schedule: quick          # how long: steps, rays, samples (schedule=paper selects size=paper)
   - logger: csv
+  - trainer: default        # Lightning Trainer arguments; trainer=ddp trainer.devices=N: N processes (conf/trainer/ddp.yaml)
 
 seed: 0
 hidden_precision: fp32   # fp32 (exact) | bf16: hidden layers of every MLP under bf16 autocast (AMX CPUs, GPUs)
@@ -31,18 +36,16 @@ system:
     num_layers: 4          # paper 4.1: colour MLP with 4 hidden layers
     view_frequencies: 4
     hidden_precision: ${hidden_precision}
-  variance:
-    _target_: ncsdf.models.variance.Variance
-    init_inv_s: 20.0       # NeuS init (exp(10 * 0.3))
-    min_inv_s: 1.0
-    final_min_inv_s: ${schedule.final_min_inv_s}   # floor rises to this (null: learned tau only, NeuS)
-    floor_fraction: 1.0    # ... over this fraction of the run
+  density: ${density}
   n_samples: ${schedule.n_samples}
   n_importance: ${schedule.n_importance}
   up_sample_steps: ${schedule.up_sample_steps}
   lambda_n: 0.1            # paper 4.1
   lambda_e: 0.1            # paper 4.1
+  normal_error: l1_cos     # L1 + (1 - cos) (paper eq. 14, MonoSDF); angle: the angle in radians (NeuRIS)
   color_reduction: mean    # L1 mean over rays and channels (MonoSDF's code); ray_sum: per-ray L1 norm (NC-SDF eq. 13, NeuS)
+  lambda_smooth: 0.0       # MonoSDF's smoothness of SDF normals between nearby points (its presets: 0.005)
+  smooth_offset: 0.01      # neighbour offset U(-0.005, 0.005)^3 (MonoSDF)
   lr: ${schedule.lr}
   warmup_steps: ${schedule.warmup_steps}
   lr_final_ratio: ${schedule.lr_final_ratio}
@@ -56,13 +59,6 @@ callbacks:
     every_n_steps: 0       # >0: also write meshes/step_XXXXXX.ply every k steps
     sparse: true           # SDF evaluated only near the surface: the dense mesh, 2.5x (160^3) to 11x (512^3) faster; false: dense
     evaluate: ${oc.select:eval,null}   # the eval group scores the final mesh; ~eval skips it
-
-trainer:
-  accelerator: auto
-  devices: 1
-  precision: 32-true
-  log_every_n_steps: 10
-  enable_progress_bar: true
 
 hydra:
   run:

@@ -31,6 +31,17 @@ ROW_NAMES = {
     "ours": "Ours",
     "ours_paper": "Ours (paper stage 2)",
 }
+# The paper's Table 1 methods in its order (`method=` presets, conf/method/: name); a run's key is its `+row=`
+# or else its `method=` override.
+METHOD_NAMES = {
+    "neus": "NeuS",
+    "volsdf": "VolSDF",
+    "monosdf_mlp": "MonoSDF-MLP",
+    "monosdf_grid": "MonoSDF-Grid",
+    "neuris": "NeuRIS",
+    "ncsdf": "NC-SDF (ours)",
+}
+NAMES = {**METHOD_NAMES, **ROW_NAMES}
 # Paired effects: (design row, its baseline row).
 EFFECTS = (("hybrid", "mlp_baseline"), ("mlp_ips", "mlp_baseline"), ("hybrid_ips", "hybrid"),
            ("ours", "hybrid_ips"), ("ours_paper", "hybrid_ips"))
@@ -87,7 +98,8 @@ def read_run(run: Path) -> RunRecord:
     """A run directory as a record; a missing or errored metrics.json makes it a failed run."""
     overrides = read_overrides(run)
     config = OmegaConf.load(run / CONFIG) if (run / CONFIG).is_file() else None
-    row = next((o.split("=", 1)[1] for o in overrides if o.lstrip("+").startswith("row=")), None)
+    named = lambda key: next((o.split("=", 1)[1] for o in overrides if o.lstrip("+").startswith(f"{key}=")), None)
+    row = named("row") or named("method")
     seed = int(config.seed) if config is not None and "seed" in config else None
     metrics, error = None, "no metrics.json (the job failed or did not finish)"
     if (run / METRICS).is_file():
@@ -127,7 +139,7 @@ def group_runs(runs: list[RunRecord], by: str = "row", per_scene: bool = False) 
         if per_scene:
             key = f"{key}|{run.scene}"
         groups.setdefault(key, Group(key)).runs.append(run)
-    order = list(ROW_NAMES)
+    order = list(NAMES)
     return dict(sorted(groups.items(), key=lambda kv: (order.index(kv[0].split("|")[0])
                                                        if kv[0].split("|")[0] in order else len(order), kv[0])))
 
@@ -146,7 +158,7 @@ def paired_effect(design: Group, baseline: Group, metric: str = "fscore") -> dic
 
 
 def _name(key: str) -> str:
-    return ROW_NAMES.get(key, key)
+    return NAMES.get(key, key)
 
 
 def _cell(mean: float, std: float, fmt: str) -> str:

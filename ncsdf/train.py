@@ -16,9 +16,9 @@ from omegaconf import DictConfig, OmegaConf
 
 from ncsdf import run_dir as rd
 from ncsdf.data.scene import SceneError
+from ncsdf.distributed import process_rank
 from ncsdf.loggers import finish_wandb_runs
-from ncsdf.systems.ncsdf import IncompatibleConfigError
-from ncsdf.systems.neus import NonFiniteLossError
+from ncsdf.systems.neus import IncompatibleConfigError, NonFiniteLossError
 from ncsdf.utils.numerics import flush_denormals
 
 log = logging.getLogger(__name__)
@@ -74,6 +74,14 @@ def build_callbacks(cfg: DictConfig, run_dir: Path) -> list[L.Callback]:
     return callbacks
 
 
+def trainer_arguments(trainer_cfg: DictConfig) -> dict:
+    """The `trainer` group as Trainer keyword arguments; a `strategy` with a `_target_` is instantiated."""
+    kwargs = OmegaConf.to_container(trainer_cfg, resolve=True)
+    if isinstance(kwargs.get("strategy"), dict) and "_target_" in kwargs["strategy"]:
+        kwargs["strategy"] = instantiate(trainer_cfg.strategy)
+    return kwargs
+
+
 def build(cfg: DictConfig, run_dir: Path) -> tuple[L.Trainer, L.LightningModule, L.LightningDataModule]:
     """Everything a fit needs, from config alone."""
     datamodule = instantiate(cfg.dataset)
@@ -86,7 +94,7 @@ def build(cfg: DictConfig, run_dir: Path) -> tuple[L.Trainer, L.LightningModule,
         num_sanity_val_steps=0,
         logger=build_loggers(cfg, run_dir) or False,
         callbacks=build_callbacks(cfg, run_dir),
-        **OmegaConf.to_container(cfg.trainer, resolve=True),
+        **trainer_arguments(cfg.trainer),
     )
     return trainer, system, datamodule
 
@@ -94,10 +102,12 @@ def build(cfg: DictConfig, run_dir: Path) -> tuple[L.Trainer, L.LightningModule,
 def run(cfg: DictConfig) -> float | None:
     """Train one config; returns the F-score when the evaluator wrote one (for sweepers)."""
     run_dir = resolve_run_dir(cfg)
+    rank_zero = process_rank() == 0  # DDP ranks > 0 (trainer=ddp) share rank 0's run directory and write nothing
     try:
-        rd.refuse_to_overwrite(run_dir, resuming=cfg.ckpt_path is not None)
-        run_dir.mkdir(parents=True, exist_ok=True)
-        (run_dir / rd.CONFIG).write_text(OmegaConf.to_yaml(cfg, resolve=True))
+        if rank_zero:
+            rd.refuse_to_overwrite(run_dir, resuming=cfg.ckpt_path is not None)
+            run_dir.mkdir(parents=True, exist_ok=True)
+            (run_dir / rd.CONFIG).write_text(OmegaConf.to_yaml(cfg, resolve=True))
         L.seed_everything(cfg.seed, workers=True)
         flush_denormals(bool(cfg.get("flush_denormals", True)))
         threads = job_threads(cfg.get("threads"))
@@ -114,6 +124,6 @@ def run(cfg: DictConfig) -> float | None:
     finally:
         finish_wandb_runs()
     metrics = run_dir / rd.METRICS
-    if metrics.is_file():
+    if rank_zero and metrics.is_file():  # ranks > 0 end before rank zero has evaluated
         return float(json.loads(metrics.read_text()).get("fscore", float("nan")))
     return None

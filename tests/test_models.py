@@ -4,7 +4,7 @@ from ncsdf.data.analytic import AnalyticRoom, render_analytic_scene
 from ncsdf.models.color import ColorNet
 from ncsdf.models.encoding import FrequencyEncoding
 from ncsdf.models.geometry import MLPGeometry
-from ncsdf.models.variance import Variance
+from ncsdf.models.density import NeuSDensity as Variance
 
 
 def test_frequency_encoding_values():

@@ -92,7 +92,8 @@ def sphere_trace(room: AnalyticRoom, origins: np.ndarray, dirs: np.ndarray, iter
 
 
 def render_analytic_scene(room: AnalyticRoom, num_views: int, width: int, height: int, seed: int) -> Scene:
-    """Images, exact camera-frame normals (the priors and the GT), GT z-depth, cameras and scale_mat."""
+    """Images, exact camera-frame normals (the priors and the GT), GT z-depth, a monocular-like depth prior
+    (the GT z-depth under a per-image scale and shift, as the affine ambiguity of real ones), cameras."""
     fx = fy = 0.8 * width
     K = np.array([[fx, 0, (width - 1) / 2], [0, fy, (height - 1) / 2], [0, 0, 1.0]])
     c2w_world = orbit_cameras(num_views, radius=0.9, height=-0.1, seed=seed)
@@ -118,6 +119,9 @@ def render_analytic_scene(room: AnalyticRoom, num_views: int, width: int, height
     c2w_norm = c2w_world.copy()
     c2w_norm[:, :3, 3] /= scale
     normals = np.stack(normals).astype(np.float32)
+    gt_depths = np.stack(depths).astype(np.float32)
+    affine = np.random.default_rng(seed + 7919).uniform([0.5, 0.1], [2.0, 0.5], size=(num_views, 2))
+    mono_depths = (affine[:, :1, None] * gt_depths + affine[:, 1:, None]).astype(np.float32)
     return Scene(
         name="analytic_room",
         images=np.stack(images).astype(np.float32),
@@ -126,5 +130,6 @@ def render_analytic_scene(room: AnalyticRoom, num_views: int, width: int, height
         c2w=c2w_norm.astype(np.float32),
         scale_mat=scale_mat,
         gt_normals=normals,
-        gt_depths=np.stack(depths).astype(np.float32),
+        depths=mono_depths,
+        gt_depths=gt_depths,
     )

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import logging
+import os
 from pathlib import Path
 from typing import Sequence
 
@@ -50,7 +51,7 @@ def cached_texture_maps(images: np.ndarray, low: float, high: float, blur_sigma:
     maps = texture_maps(images, low, high, blur_sigma).astype(np.float16)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(".tmp.npy")
+        tmp = path.with_suffix(f".tmp{os.getpid()}.npy")  # DDP ranks may build the same maps at once
         np.save(tmp, maps)
         tmp.replace(path)
     except OSError as exc:  # a read-only cache is not an error, just slower next time

@@ -1,1 +1,1 @@
-"""torch.nn modules (no Lightning): encodings, geometry, colour, variance."""
+"""torch.nn modules (no Lightning): encodings, geometry, colour, density, normal compensation."""

@@ -8,7 +8,7 @@ from typing import Callable
 import torch
 import torch.nn.functional as F
 
-from ncsdf.render.neus import composite, compositing_weights, neus_alpha, sample_pdf, section_sdf_bounds, upsample_weights
+from ncsdf.render.neus import composite, compositing_weights, sample_pdf, upsample_weights
 
 
 @dataclass
@@ -58,7 +58,7 @@ def hierarchical_z(
 def render_rays(
     geometry,
     color,
-    inv_s: torch.Tensor,
+    density,
     rays_o: torch.Tensor,
     rays_d: torch.Tensor,
     near: torch.Tensor,
@@ -68,7 +68,7 @@ def render_rays(
     create_graph: bool,
     cos_anneal_ratio: float = 1.0,
 ) -> dict[str, torch.Tensor]:
-    """Render R rays. Returns composited rgb, normal (world, unnormalized), depth (ray distance),
+    """Render R rays; `density` (ncsdf.models.density) turns SDF values into section opacities. Returns composited rgb, normal (world, unnormalized), depth (ray distance),
     opacity, the weights, and per-sample tensors (points, dirs, gradients, features) for extra heads."""
     num_rays = rays_o.shape[0]
     z = coarse_z(near, far, cfg.n_samples, perturb)
@@ -85,10 +85,7 @@ def render_rays(
     features = features.reshape(num_rays, -1, features.shape[-1])
 
     true_cos = (dirs * gradients).sum(-1)
-    # Anneal from a "always half-visible" slope to the true one (NeuS): keeps early training stable.
-    iter_cos = -(F.relu(-true_cos * 0.5 + 0.5) * (1.0 - cos_anneal_ratio) + F.relu(-true_cos) * cos_anneal_ratio)
-    sdf_prev, sdf_next = section_sdf_bounds(sdf, iter_cos, dists)
-    alpha = neus_alpha(sdf_prev, sdf_next, inv_s)
+    alpha = density.alpha(sdf, true_cos, dists, cos_anneal_ratio)
     weights = compositing_weights(alpha)
 
     normals = F.normalize(gradients, dim=-1)

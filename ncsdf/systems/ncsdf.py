@@ -12,15 +12,10 @@ import torch
 from torch import nn
 
 from ncsdf.render.rays import world_to_camera
-from ncsdf.systems.losses import normal_loss_per_ray
-from ncsdf.systems.neus import NeuSSystem
+from ncsdf.systems.neus import IncompatibleConfigError, NeuSSystem
 from ncsdf.utils.images import normal_to_rgb
 
 log = logging.getLogger(__name__)
-
-
-class IncompatibleConfigError(ValueError):
-    """The system's settings need something the rest of the config does not provide."""
 
 
 class NCSDFSystem(NeuSSystem):
@@ -114,19 +109,23 @@ class NCSDFSystem(NeuSSystem):
             raise IncompatibleConfigError(self._no_texture_message())
         rotation, prior = batch["rotation"], batch["normal"]
         gate = (batch["texture"] / self.texture_gate).clamp(0.0, 1.0)
-        per_ray = (1.0 - gate) * normal_loss_per_ray(world_to_camera(out["normal"], rotation), prior)
+        per_ray = (1.0 - gate) * self.normal_error(world_to_camera(out["normal"], rotation), prior)
         # f_n runs only on rays with some texture (g > 0); on most wall pixels g = 0.
         textured = (gate > 0).nonzero()[:, 0]
         if textured.numel() > 0:
             sub = {k: out[k].index_select(0, textured) for k in ("weights", "points", "dirs", "normals", "features")}
             comp = world_to_camera(self.compensated_normal(sub), rotation.index_select(0, textured))
-            comp_loss = normal_loss_per_ray(comp, prior.index_select(0, textured))
+            comp_loss = self.normal_error(comp, prior.index_select(0, textured))
             per_ray = per_ray.index_add(0, textured, gate.index_select(0, textured) * comp_loss)
         return per_ray.mean()
 
     def training_step(self, batch, batch_idx: int):
         if self.texture_gate is not None and "texture" not in batch:  # fails on the first step
             raise IncompatibleConfigError(self._no_texture_message())
+        if self.prior_filter is not None:
+            raise IncompatibleConfigError(
+                "system.prior_filter (NeuRIS's filtered prior) is NeuRIS's alternative to normal compensation "
+                "and is not combined with it: use nc=off with prior_filter=neuris, or prior_filter=none")
         loss = super().training_step(batch, batch_idx)
         self.log("train/stage", float(self.current_stage), batch_size=batch["rays_o"].shape[0])
         return loss

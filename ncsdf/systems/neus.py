@@ -1,13 +1,17 @@
-"""NeuSSystem: NeuS volume rendering of an SDF trained with colour, prior-normal and eikonal losses.
+"""NeuSSystem: volume rendering of an SDF trained with colour, prior-normal and eikonal losses.
 
-With lambda_n = 0 it is plain NeuS; with the default lambda_n = lambda_e = 0.1 it is the
-"MLP(baseline)" / prior-guided NeuS of the paper's ablation table.
+With lambda_n = 0 it is plain NeuS (or VolSDF with `density=volsdf`); with the default
+lambda_n = lambda_e = 0.1 it is the "MLP(baseline)" / prior-guided NeuS of the paper's ablation table.
+The optional terms of the baselines (`conf/method/`): MonoSDF's depth loss (lambda_d) and smoothness
+(lambda_smooth), NeuRIS's filtered normal prior (`prior_filter`).
 """
 
 from __future__ import annotations
 
 import math
 from pathlib import Path
+
+from typing import TYPE_CHECKING
 
 import lightning as L
 import torch
@@ -16,12 +20,28 @@ from torch import nn
 from ncsdf.render.rays import near_far_from_box, world_to_camera
 from ncsdf.run_dir import VALIDATION
 from ncsdf.render.volume import SamplingConfig, render_rays
-from ncsdf.systems.losses import COLOR_REDUCTIONS, angle_deg, color_loss, eikonal_loss, normal_loss
+from ncsdf.systems.losses import (
+    COLOR_REDUCTIONS,
+    NORMAL_ERRORS,
+    angle_deg,
+    color_loss,
+    depth_loss,
+    eikonal_loss,
+    smoothness_loss,
+)
 from ncsdf.utils.images import depth_to_rgb, log_images, normal_to_rgb, save_png, to_uint8
+
+
+if TYPE_CHECKING:
+    from ncsdf.systems.prior_filter import NormalPriorFilter
 
 
 class NonFiniteLossError(RuntimeError):
     """Training produced non-finite losses too many times in a row."""
+
+
+class IncompatibleConfigError(ValueError):
+    """The system's settings need something the rest of the config does not provide."""
 
 
 def warmup_cosine(step: int, warmup_steps: int, max_steps: int, final_ratio: float) -> float:
@@ -33,19 +53,25 @@ def warmup_cosine(step: int, warmup_steps: int, max_steps: int, final_ratio: flo
 
 
 class NeuSSystem(L.LightningModule):
-    """Geometry + colour + variance, rendered NeuS-style, optimised with paper eq. 12."""
+    """Geometry + colour + density, volume-rendered, optimised with paper eq. 12 (plus the baselines' terms)."""
 
     def __init__(
         self,
         geometry: nn.Module,
         color: nn.Module,
-        variance: nn.Module,
+        density: nn.Module,
         n_samples: int = 64,
         n_importance: int = 64,
         up_sample_steps: int = 4,
         lambda_n: float = 0.1,
         lambda_e: float = 0.1,
         color_reduction: str = "mean",
+        normal_error: str = "l1_cos",
+        lambda_d: float = 0.0,
+        depth_min_rays: int = 8,
+        lambda_smooth: float = 0.0,
+        smooth_offset: float = 0.01,
+        prior_filter: NormalPriorFilter | None = None,
         lr: float = 1e-3,
         warmup_steps: int = 500,
         lr_final_ratio: float = 0.05,
@@ -57,10 +83,14 @@ class NeuSSystem(L.LightningModule):
         super().__init__()
         if color_reduction not in COLOR_REDUCTIONS:
             raise ValueError(f"system.color_reduction must be one of {COLOR_REDUCTIONS}, got {color_reduction!r}")
-        self.save_hyperparameters(ignore=["geometry", "color", "variance", "compensation"])
+        if normal_error not in NORMAL_ERRORS:
+            raise ValueError(f"system.normal_error must be one of {tuple(NORMAL_ERRORS)}, got {normal_error!r}")
+        self.save_hyperparameters(ignore=["geometry", "color", "density", "compensation", "prior_filter"])
         self.geometry = geometry
         self.color = color
-        self.variance = variance
+        self.density = density
+        self.prior_filter = prior_filter
+        self._prior_kept: torch.Tensor | None = None  # fraction of rays whose prior the filter kept (logged)
         self.sampling = SamplingConfig(n_samples=n_samples, n_importance=n_importance, up_sample_steps=up_sample_steps)
         self._nonfinite_in_row = 0
 
@@ -74,7 +104,7 @@ class NeuSSystem(L.LightningModule):
         return render_rays(
             self.geometry,
             self.color,
-            self.variance(),
+            self.density,
             rays_o,
             rays_d,
             near,
@@ -85,14 +115,55 @@ class NeuSSystem(L.LightningModule):
             cos_anneal_ratio=self.cos_anneal_ratio() if training else 1.0,
         )
 
+    @staticmethod
+    def z_depth(out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        """Rendered depth along the camera's optical axis (R,), normalised by the opacity (MonoSDF)."""
+        along_ray = out["depth"][..., 0] / (out["opacity"][..., 0] + 1e-8)
+        return along_ray * (batch["rays_d"] * batch["rotation"][..., 2]).sum(-1)
+
     def supervised_normal(self, out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor]) -> torch.Tensor:
         """The rendered normal compared with the prior (stage 1: the SDF normal), in world frame."""
         return out["normal"]
 
+    def normal_error(self, pred_cam: torch.Tensor, prior: torch.Tensor) -> torch.Tensor:
+        """Per-ray error between a rendered normal and the prior (camera frame): `system.normal_error`,
+        l1_cos = L1 + (1 - cos) (paper eq. 14, MonoSDF) or angle (NeuRIS)."""
+        return NORMAL_ERRORS[self.hparams.normal_error](pred_cam, prior)
+
     def normal_term(self, out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor]) -> torch.Tensor:
-        """L_n between the supervised rendered normal (in the camera frame) and the prior."""
+        """L_n between the supervised rendered normal (in the camera frame) and the prior; with a
+        `prior_filter` (NeuRIS), the mean over the rays whose prior it keeps (the rest: colour only)."""
         pred_cam = world_to_camera(self.supervised_normal(out, batch), batch["rotation"])
-        return normal_loss(pred_cam, batch["normal"])
+        per_ray = self.normal_error(pred_cam, batch["normal"])
+        if self.prior_filter is None:
+            return per_ray.mean()
+        keep = self.prior_filter.keep(batch["views"], batch["image"], batch["uv"][:, 0], batch["uv"][:, 1],
+                                      self.z_depth(out, batch).detach(), batch["normal"]).to(per_ray.dtype)
+        self._prior_kept = keep.mean().detach()
+        return (per_ray * keep).sum() / keep.sum().clamp_min(1.0)
+
+    def depth_term(self, out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        """MonoSDF's depth loss on the rays that cross the surface (their SDF samples change sign)."""
+        if "depth" not in batch:
+            raise IncompatibleConfigError(
+                "system.lambda_d > 0 needs monocular depth priors in the batch: use depth=on "
+                "(which also makes the dataset load and check its depth files)")
+        sdf = out["sdf"]
+        crosses = (sdf > 0).any(-1) & (sdf < 0).any(-1)
+        return depth_loss(self.z_depth(out, batch), batch["depth"], batch["image"], crosses, self.hparams.depth_min_rays)
+
+    def smoothness_term(self, out: dict[str, torch.Tensor]) -> torch.Tensor:
+        """MonoSDF's smoothness: normals at random points of the box and at each ray's most visible sample,
+        against normals at points offset by U(-offset/2, offset/2)^3 (MonoSDF: 0.01)."""
+        weights = out["weights"].detach()
+        best = weights.argmax(-1)
+        surface = out["points"].detach()[torch.arange(weights.shape[0], device=weights.device), best]
+        uniform = torch.rand_like(surface) * 2.0 - 1.0   # the [-1, 1]^3 box the rays are clipped to
+        points = torch.cat([uniform, surface], dim=0)
+        neighbours = points + (torch.rand_like(points) - 0.5) * self.hparams.smooth_offset
+        _, _, gradients = self.geometry.sdf_and_gradient(torch.cat([points, neighbours], dim=0), create_graph=True)
+        g1, g2 = gradients.chunk(2, dim=0)
+        return smoothness_loss(g1, g2)
 
     # ---- training --------------------------------------------------------------------------
     @property
@@ -102,15 +173,20 @@ class NeuSSystem(L.LightningModule):
 
     def on_train_batch_start(self, batch, batch_idx: int) -> None:
         self.geometry.set_progress(self.global_step, self.total_steps)
-        self.variance.set_progress(self.global_step, self.total_steps)
+        self.density.set_progress(self.global_step, self.total_steps)
+        if self.prior_filter is not None:
+            self.prior_filter.set_progress(self.global_step, self.total_steps)
 
     def compute_losses(self, out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-        losses = {"color": color_loss(out["rgb"], batch["rgb"], self.hparams.color_reduction), "eikonal": eikonal_loss(out["gradients"])}
-        if self.hparams.lambda_n > 0:
-            losses["normal"] = self.normal_term(out, batch)
-        total = losses["color"] + self.hparams.lambda_e * losses["eikonal"]
-        if "normal" in losses:
-            total = total + self.hparams.lambda_n * losses["normal"]
+        hp = self.hparams
+        losses = {"color": color_loss(out["rgb"], batch["rgb"], hp.color_reduction), "eikonal": eikonal_loss(out["gradients"])}
+        total = losses["color"] + hp.lambda_e * losses["eikonal"]
+        for name, weight, term in (("normal", hp.lambda_n, lambda: self.normal_term(out, batch)),
+                                   ("depth", hp.lambda_d, lambda: self.depth_term(out, batch)),
+                                   ("smooth", hp.lambda_smooth, lambda: self.smoothness_term(out))):
+            if weight > 0:
+                losses[name] = term()
+                total = total + weight * losses[name]
         losses["total"] = total
         return losses
 
@@ -129,7 +205,9 @@ class NeuSSystem(L.LightningModule):
         self._nonfinite_in_row = 0
         bs = batch["rays_o"].shape[0]
         self.log_dict({f"train/loss_{k}": v for k, v in losses.items()}, batch_size=bs)
-        self.log("train/inv_s", self.variance().detach(), batch_size=bs)
+        self.log_dict({f"train/{k}": v for k, v in self.density.log_values().items()}, batch_size=bs)
+        if self._prior_kept is not None:
+            self.log("train/prior_kept_fraction", self._prior_kept, batch_size=bs)
         self.log("train/psnr", -10.0 * torch.log10(((out["rgb"] - batch["rgb"]) ** 2).mean().detach()), prog_bar=True, batch_size=bs)
         # pixel-sampler schedules (e.g. IPS r and l_i), drawn with the batch
         self.log_dict({f"train/{k}": v for k, v in batch.get("sampler_log", {}).items()}, batch_size=bs)
@@ -184,7 +262,7 @@ class NeuSSystem(L.LightningModule):
         lr = self.hparams.lr
         groups = list(self.geometry.parameter_groups(lr))
         groups.append({"params": list(self.color.parameters()), "lr": lr, "name": "color"})
-        groups.append({"params": list(self.variance.parameters()), "lr": lr, "name": "variance"})
+        groups.append({"params": list(self.density.parameters()), "lr": lr, "name": "density"})
         return groups
 
     def configure_optimizers(self):

@@ -6,6 +6,5 @@ defaults:
 _target_: ncsdf.data.modules.scannet.ScanNetDataModule
 data_root: ${oc.env:NCSDF_DATA,data}
 scene_id: scene0580_00
-load_depth: false
 require_eval_assets: true
 val_views: 2

@@ -3,6 +3,5 @@
 _target_: ncsdf.data.modules.sdfstudio.SDFStudioDataModule
 root: ???
 gt_mesh: null
-load_depth: false
 name: null
 val_views: 2

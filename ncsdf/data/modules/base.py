@@ -12,7 +12,7 @@ import torch
 from torch.utils.data import DataLoader, Dataset
 
 from ncsdf.data.samplers import PixelSampler
-from ncsdf.data.scene import Scene
+from ncsdf.data.scene import Scene, SceneError
 from ncsdf.render.rays import camera_rays
 
 
@@ -49,6 +49,8 @@ class PixelBank:
         self.height, self.width, self.num_images = scene.height, scene.width, scene.num_images
         self.rgb = torch.from_numpy(np.ascontiguousarray(scene.images.reshape(-1, 3), dtype=np.float32))
         self.normal = torch.from_numpy(np.ascontiguousarray(scene.normals.reshape(-1, 3), dtype=np.float32))
+        self.depth = None if scene.depths is None else torch.from_numpy(
+            np.ascontiguousarray(scene.depths.reshape(-1), dtype=np.float32))
         self.K = torch.from_numpy(scene.K.astype(np.float32))
         self.c2w = torch.from_numpy(scene.c2w.astype(np.float32))
         self.device = torch.device("cpu")
@@ -56,13 +58,15 @@ class PixelBank:
     def to(self, device: torch.device) -> "PixelBank":
         device = torch.device(device)
         if device != self.device:
-            for name in ("rgb", "normal", "K", "c2w"):
-                setattr(self, name, getattr(self, name).to(device))
+            for name in ("rgb", "normal", "depth", "K", "c2w"):
+                if getattr(self, name) is not None:
+                    setattr(self, name, getattr(self, name).to(device))
             self.device = device
         return self
 
     def rays(self, index: torch.Tensor) -> dict[str, torch.Tensor]:
-        """Rays and supervision for flat pixel indices."""
+        """Rays and supervision for flat pixel indices: the image of each ray, its pixel (u, v), and the
+        monocular depth prior where the scene has one."""
         hw = self.height * self.width
         image = torch.div(index, hw, rounding_mode="floor")
         pixel = index - image * hw
@@ -70,13 +74,18 @@ class PixelBank:
         u = pixel - v * self.width
         c2w = self.c2w[image]
         rays_o, rays_d = camera_rays(u.float(), v.float(), self.K[image], c2w)
-        return {
+        out = {
             "rays_o": rays_o,
             "rays_d": rays_d,
             "rgb": self.rgb[index],
             "normal": self.normal[index],
             "rotation": c2w[:, :3, :3],
+            "image": image,
+            "uv": torch.stack([u, v], dim=-1).float(),
         }
+        if self.depth is not None:
+            out["depth"] = self.depth[index]
+        return out
 
     def image_rays(self, i: int) -> dict[str, torch.Tensor]:
         """Rays of a whole image i, row-major, on the bank's device."""
@@ -92,16 +101,23 @@ class SceneDataModule(L.LightningDataModule):
     """Shared base of every dataset: subclasses only implement `load_scene()`.
 
     `sampler` builds the pixel sampler from the loaded scene (a Hydra partial, `conf/sampler/`). The
-    run length is the trainer's `max_steps`, read when batches are drawn.
+    run length is the trainer's `max_steps`, read when batches are drawn. `load_depth` (set by the
+    `depth` group): read the scene's monocular depth priors and require them; when false, depth files
+    are neither read nor checked.
     """
+
+    #: where a subclass's depth priors live, named in the error when `load_depth` finds none
+    DEPTH_FILES = "a monocular depth prior per image"
 
     def __init__(
         self,
         sampler: Callable[[Scene], PixelSampler],
         rays_per_batch: int = 512,
         val_views: Sequence[int] | int = 2,
+        load_depth: bool = False,
     ) -> None:
         super().__init__()
+        self.load_depth = load_depth
         self.sampler_factory = sampler
         self.rays_per_batch = rays_per_batch
         self.val_views_spec = val_views
@@ -115,7 +131,13 @@ class SceneDataModule(L.LightningDataModule):
 
     def setup(self, stage: str | None = None) -> None:
         if self.scene is None:
-            self.scene = self.load_scene()
+            scene = self.load_scene()
+            if not self.load_depth:
+                scene.depths = None
+            elif scene.depths is None:
+                raise SceneError(f"{scene.root or scene.name}: depth=on (system.lambda_d > 0) needs {self.DEPTH_FILES}, "
+                                 "and this scene has none; use depth=off or add the depth priors")
+            self.scene = scene
             self.bank = PixelBank(self.scene)
             self.sampler = self.sampler_factory(self.scene)
 
@@ -134,8 +156,10 @@ class SceneDataModule(L.LightningDataModule):
         return DataLoader(_ViewDataset(self.bank, self.val_views), batch_size=None, shuffle=False)
 
     def on_after_batch_transfer(self, batch, dataloader_idx: int):
-        """Training batches arrive as a step number; draw that step's rays on the device."""
+        """Training batches arrive as a step number; draw that step's rays on the device. Under DDP every
+        rank draws its own `rays_per_batch` rays from its own stream (`PixelSampler.set_rank`)."""
         if self.trainer is not None and self.trainer.training and isinstance(batch, torch.Tensor):
+            self.sampler.set_rank(self.trainer.global_rank)
             return self.training_batch(self.trainer.global_step, self.trainer.max_steps, batch.device)
         return batch
 
@@ -150,4 +174,5 @@ class SceneDataModule(L.LightningDataModule):
         if texture is not None:
             out["texture"] = texture
         out["sampler_log"] = self.sampler.log_values(step, total_steps)
+        out["views"] = self.bank  # every training image and camera, by reference (NeuRIS's prior check)
         return out

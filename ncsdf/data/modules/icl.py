@@ -19,6 +19,8 @@ DOWNLOAD_HINT = (
 class ICLDataModule(SceneDataModule):
     """One ICL-NUIM living-room trajectory; GT is `living-room.obj` (evaluated with `eval=visibility`)."""
 
+    DEPTH_FILES = "<depth_dir>/<frame>.npy per frame (dataset.depth_dir)"
+
     def __init__(self, data_root: str = "data", trajectory: int = 0, pose_format: str = "sim",
                  normal_dir: str = "normal", depth_dir: str | None = None, frame_stride: int = 10,
                  max_frames: int | None = None, norm_margin: float = 3.0,
@@ -41,7 +43,10 @@ class ICLDataModule(SceneDataModule):
                              + DOWNLOAD_HINT.format(k=self.trajectory))
         if not gt.is_file():
             raise SceneError(f"{gt}: missing GT mesh; " + DOWNLOAD_HINT.format(k=self.trajectory))
+        if self.load_depth and not self.depth_dir:
+            raise SceneError(f"{root}: depth=on needs the ICL depth priors' folder: set dataset.depth_dir "
+                             "(<depth_dir>/<frame>.npy)")
         return read_icl(root, name=f"icl_lr_kt{self.trajectory}", pose_format=self.pose_format,
-                        normal_dir=self.normal_dir, depth_dir=self.depth_dir, frame_stride=self.frame_stride,
+                        normal_dir=self.normal_dir, depth_dir=self.depth_dir if self.load_depth else None, frame_stride=self.frame_stride,
                         max_frames=self.max_frames, norm_margin=self.norm_margin,
                         pose_to_world=self.pose_to_world, gt_mesh=gt)

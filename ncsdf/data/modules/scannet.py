@@ -29,11 +29,13 @@ class ScanNetDataModule(SceneDataModule):
     """One MonoSDF-format ScanNet scene; sets the GT mesh and the evaluation cameras (pose/, intrinsic/)
     for the monosdf protocol (`eval=monosdf`, which the ScanNet dataset configs select)."""
 
-    def __init__(self, data_root: str = "data", scene_id: str = "scene0050_00", load_depth: bool = False,
+    DEPTH_FILES = "NNNNNN_depth.npy beside each NNNNNN_rgb.png (MonoSDF's ScanNet format)"
+
+    def __init__(self, data_root: str = "data", scene_id: str = "scene0050_00",
                  require_eval_assets: bool = True, **base_kwargs) -> None:
         super().__init__(**base_kwargs)
         self.data_root, self.scene_id = data_root, scene_id
-        self.load_depth, self.require_eval_assets = load_depth, require_eval_assets
+        self.require_eval_assets = require_eval_assets
 
     def load_scene(self) -> Scene:
         root, gt = scannet_paths(self.data_root, self.scene_id)

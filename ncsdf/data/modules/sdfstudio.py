@@ -12,10 +12,12 @@ from ncsdf.data.scene import Scene
 class SDFStudioDataModule(SceneDataModule):
     """One sdfstudio scene folder; `gt_mesh` (metric/GT frame, the target of `worldtogt`) enables evaluation."""
 
-    def __init__(self, root: str, gt_mesh: str | None = None, load_depth: bool = False, name: str | None = None,
+    DEPTH_FILES = "a mono_depth_path per frame in meta_data.json"
+
+    def __init__(self, root: str, gt_mesh: str | None = None, name: str | None = None,
                  **base_kwargs) -> None:
         super().__init__(**base_kwargs)
-        self.root, self.gt_mesh, self.load_depth, self.name = root, gt_mesh, load_depth, name
+        self.root, self.gt_mesh, self.name = root, gt_mesh, name
 
     def load_scene(self) -> Scene:
         return read_sdfstudio(Path(self.root).expanduser(), name=self.name, load_depth=self.load_depth,

@@ -16,6 +16,8 @@ from ncsdf.data.synthetic.params import SyntheticParams, SyntheticParamsError
 
 
 class SyntheticDataModule(SceneDataModule):
+    DEPTH_FILES = "NNNNNN_depth.npy beside each NNNNNN_rgb.png (the generator writes them)"
+
     """`params` are SyntheticParams fields (seed, width, height, n_views, prior strengths, ...)."""
 
     def __init__(self, params: dict | None = None, cache_dir: str = "~/.cache/ncsdf/synthetic", **base_kwargs) -> None:
@@ -29,7 +31,7 @@ class SyntheticDataModule(SceneDataModule):
         except SyntheticParamsError as exc:
             raise SceneError(f"dataset.params: {exc}") from None
         root = ensure_scene(params, self.cache_dir)
-        scene = read_monosdf(root, name=f"synthetic_{root.name}")
+        scene = read_monosdf(root, name=f"synthetic_{root.name}", load_depth=self.load_depth)
         gt = [root / "gt" / f"{i:06d}" for i in range(scene.num_images)]
         scene.gt_normals = np.stack([load_monosdf_normal(Path(f"{p}_normal.npy"), scene.height, scene.width) for p in gt])
         scene.gt_depths = np.stack([load_npy(Path(f"{p}_depth.npy"), "GT depth") for p in gt]).astype(np.float32)
