@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from lightning.fabric.utilities.data import AttributeDict
 from scipy.spatial.transform import Rotation
 
 from ncsdf.models.compensation import NormalCompensation, rotate_zyx, rotation_x, rotation_y, rotation_z
@@ -164,6 +165,8 @@ def _stage2_system(texture_gate):
     torch.nn.Module.__init__(system)
     system.compensation = _nontrivial_f_n(detach_inputs=True)
     system.compensation_min_weight, system.texture_gate = 0.0, texture_gate
+    system._hparams = AttributeDict(normal_error="l1_cos")  # what normal_term reads
+    system.prior_filter = None
     system.register_buffer("stage", torch.tensor(2))
     return system
 

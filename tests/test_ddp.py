@@ -3,9 +3,11 @@ over ranks, and a 2-process CPU (gloo) run through launch.py that writes one run
 
 from __future__ import annotations
 
+import datetime
 import json
 import subprocess
 import sys
+import time
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -81,7 +83,9 @@ def _grad_sync_worker(rank: int, store: str, out: str) -> None:
 
     from ncsdf.distributed import DDPStrategy
 
-    dist.init_process_group("gloo", init_method=f"file://{store}", rank=rank, world_size=2)
+    # a bounded wait: a rank that never arrives fails the test instead of hanging it
+    dist.init_process_group("gloo", init_method=f"file://{store}", rank=rank, world_size=2,
+                            timeout=datetime.timedelta(seconds=120))
     result = {}
     try:
         for name, cls in (("ncsdf", DDPStrategy), ("lightning", LightningDDPStrategy)):
@@ -111,7 +115,14 @@ def test_a_parameter_unfrozen_after_wrapping_is_averaged_over_ranks(tmp_path):
     """NCSDFSystem unfreezes f_n at stage2_start; plain DDP (wrapped while f_n was frozen) would leave its
     gradients per rank and each rank would train its own f_n."""
     out = tmp_path / "result.pt"
-    mp.spawn(_grad_sync_worker, args=(str(tmp_path / "store"), str(out)), nprocs=2, join=True)
+    context = mp.start_processes(_grad_sync_worker, args=(str(tmp_path / "store"), str(out)), nprocs=2,
+                                 join=False, start_method="spawn")
+    deadline = time.monotonic() + 300
+    while not context.join(timeout=5):
+        if time.monotonic() > deadline:
+            for process in context.processes:
+                process.kill()
+            pytest.fail("the two gloo worker processes did not finish within 300 s")
     result = torch.load(out)
     assert result["ncsdf"] == {"frozen_after_wrap": True, "a_equal": True, "b_equal": True}
     assert result["lightning"]["a_equal"] and not result["lightning"]["b_equal"]
