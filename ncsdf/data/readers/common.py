@@ -150,10 +150,16 @@ def load_images(paths: Sequence[Path]) -> np.ndarray:
 def load_npy(path: Path, what: str) -> np.ndarray:
     if not path.is_file():
         raise SceneError(f"{path}: missing {what}")
-    try:
-        return np.load(path)
-    except Exception as exc:  # noqa: BLE001 - any unreadable file gets one clear message
-        raise SceneError(f"{path}: cannot be read as a .npy array ({exc})") from None
+    for attempt in range(3):
+        try:
+            return np.load(path)
+        except Exception as exc:  # noqa: BLE001 - any unreadable file gets one clear message
+            # CPython < 3.11.8 can fail ast.literal_eval (np.load's header parser) spuriously when threads
+            # parse at once ("AST constructor recursion depth mismatch"): a retry reads the file.
+            if "recursion depth mismatch" in str(exc) and attempt < 2:
+                continue
+            raise SceneError(f"{path}: cannot be read as a .npy array ({exc})") from None
+    raise AssertionError("unreachable")
 
 
 def decode_monosdf_normal(raw: np.ndarray, path: Path, height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
