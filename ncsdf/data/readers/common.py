@@ -156,10 +156,8 @@ def load_npy(path: Path, what: str) -> np.ndarray:
         except Exception as exc:  # noqa: BLE001 - any unreadable file gets one clear message
             # CPython < 3.11.8 can fail ast.literal_eval (np.load's header parser) spuriously when threads
             # parse at once ("AST constructor recursion depth mismatch"): a retry reads the file.
-            if "recursion depth mismatch" in str(exc) and attempt < 2:
-                continue
-            raise SceneError(f"{path}: cannot be read as a .npy array ({exc})") from None
-    raise AssertionError("unreachable")
+            if "recursion depth mismatch" not in str(exc) or attempt == 2:
+                raise SceneError(f"{path}: cannot be read as a .npy array ({exc})") from None
 
 
 def decode_monosdf_normal(raw: np.ndarray, path: Path, height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
