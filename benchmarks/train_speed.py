@@ -3,6 +3,7 @@
     python benchmarks/train_speed.py                       # the default method at the paper schedule, 1024 rays
     python benchmarks/train_speed.py geometry=mlp sampler=random nc=off --rays 512 --steps 4 --warmup 1   # equal work
     python benchmarks/train_speed.py --rows all hidden_precision=bf16                                    # every row
+    python benchmarks/train_speed.py ... hidden_precision=bf16 softplus=fused   # the fast paths (first steps compile)
 
 Any Hydra override of conf/ is accepted; the dataset defaults to the tiny analytic room so the
 number measures the model, not data loading. Prints the device, the config and the median.
@@ -82,6 +83,7 @@ def time_config(overrides: list[str], steps: int, warmup: int) -> dict:
         "rays": cfg.schedule.rays_per_batch,
         "samples_per_ray": cfg.schedule.n_samples + cfg.schedule.n_importance,
         "hidden_precision": cfg.hidden_precision,
+        "softplus": cfg.softplus,
         "median_ms": round(median, 1),
         "min_ms": round(min(ms), 1),
         "max_ms": round(max(ms), 1),

@@ -66,3 +66,25 @@ def test_bf16_matches_fp32_on_the_gpu():
     assert float((s1 - s0).norm() / s0.norm()) < 0.03 and float((g1 - g0).norm() / g0.norm()) < 0.03
     angle = torch.rad2deg(torch.acos(torch.nn.functional.cosine_similarity(g1, g0, dim=-1).clamp(-1, 1)))
     assert float(angle.mean()) < 1.0
+
+
+def test_fused_softplus_matches_native_on_the_gpu():
+    """softplus=fused (compiled by Triton on CUDA) against nn.Softplus: SDF, gradient, eikonal parameter gradients."""
+    from ncsdf.models.hybrid import HybridGeometry
+
+    torch.manual_seed(0)
+    native = HybridGeometry(hidden_dim=128, max_resolution=64).cuda()
+    torch.manual_seed(0)
+    fused = HybridGeometry(hidden_dim=128, max_resolution=64, softplus_impl="fused").cuda()
+    fused.load_state_dict(native.state_dict())
+    x = torch.rand(65536, 3, device="cuda") * 1.6 - 0.8
+    results = []
+    for model in (native, fused):
+        sdf, _, grad = model.sdf_and_gradient(x, create_graph=True)
+        loss = sdf.abs().mean() + ((grad.norm(dim=-1) - 1) ** 2).mean()
+        params = torch.autograd.grad(loss, list(model.parameters()), allow_unused=True)
+        results.append((sdf.detach(), grad.detach(), torch.cat([p.reshape(-1) for p in params if p is not None])))
+    (s0, g0, p0), (s1, g1, p1) = results
+    torch.testing.assert_close(s1, s0, rtol=1e-4, atol=1e-5)
+    torch.testing.assert_close(g1, g0, rtol=1e-3, atol=1e-4)
+    assert float((p1 - p0).norm() / p0.norm()) < 1e-3

@@ -10,3 +10,4 @@ inside_out: true
 weight_norm: true
 softplus_beta: 100.0
 hidden_precision: ${hidden_precision}
+softplus_impl: ${softplus}

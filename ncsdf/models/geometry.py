@@ -56,6 +56,7 @@ class MLPGeometry(Geometry):
         weight_norm: bool = True,
         softplus_beta: float = 100.0,
         hidden_precision: str = "fp32",
+        softplus_impl: str = "native",
     ) -> None:
         super().__init__()
         self.feature_dim = feature_dim
@@ -72,6 +73,7 @@ class MLPGeometry(Geometry):
             weight_norm=weight_norm,
             softplus_beta=softplus_beta,
             hidden_precision=hidden_precision,
+            softplus_impl=softplus_impl,
         )
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

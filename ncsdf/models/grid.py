@@ -66,6 +66,7 @@ class GridGeometry(Geometry):
         grid_lr_factor: float = 10.0,
         bound: float = 1.0,
         hidden_precision: str = "fp32",
+        softplus_impl: str = "native",
     ) -> None:
         super().__init__()
         if gradient not in ("analytic", "numerical"):
@@ -85,6 +86,7 @@ class GridGeometry(Geometry):
             weight_norm=weight_norm,
             softplus_beta=softplus_beta,
             hidden_precision=hidden_precision,
+            softplus_impl=softplus_impl,
         )
         cells = self.encoding.cell_sizes()
         self.finite_difference = (

@@ -9,14 +9,12 @@ keep the geometric initialisation through the fusion decoder).
 
 from __future__ import annotations
 
-from functools import partial
-
 import torch
-from torch import nn
 
 from ncsdf.models.geometry import Geometry, MLPGeometry
 from ncsdf.models.grid_encoding import MultiResGrid
 from ncsdf.models.mlp import MLP
+from ncsdf.models.softplus import softplus_factory
 
 
 class HybridGeometry(Geometry):
@@ -43,6 +41,7 @@ class HybridGeometry(Geometry):
         grid_lr_factor: float = 10.0,
         bound: float = 1.0,
         hidden_precision: str = "fp32",
+        softplus_impl: str = "native",
     ) -> None:
         super().__init__()
         self.feature_dim = feature_dim
@@ -58,11 +57,12 @@ class HybridGeometry(Geometry):
             weight_norm=weight_norm,
             softplus_beta=softplus_beta,
             hidden_precision=hidden_precision,
+            softplus_impl=softplus_impl,
         )
         self.grid = MultiResGrid(num_levels, features_per_level, min_resolution, max_resolution, log2_hashmap_size, bound)
         # Softplus: smooth second derivatives for the eikonal loss.
         self.decoder = MLP(1 + smooth_dim + self.grid.out_dim, decoder_hidden_dim, decoder_layers, 1 + feature_dim,
-                           activation=partial(nn.Softplus, beta=softplus_beta), hidden_precision=hidden_precision)
+                           activation=softplus_factory(softplus_beta, softplus_impl), hidden_precision=hidden_precision)
         with torch.no_grad():
             last = self.decoder[-1]
             last.weight[0].zero_()

@@ -10,12 +10,13 @@ out of an fp32 layer), except the colour net's input layer (`exact_input=False`)
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 import torch
 from torch import nn
 
+from ncsdf.models.softplus import softplus_factory
 
 HIDDEN_PRECISIONS = ("fp32", "bf16")
 
@@ -82,6 +83,7 @@ class SDFMLP(nn.Module):
         weight_norm: bool,
         softplus_beta: float,
         hidden_precision: str = "fp32",
+        softplus_impl: str = "native",
     ) -> None:
         super().__init__()
         self.hidden_precision = check_precision(hidden_precision)
@@ -100,7 +102,7 @@ class SDFMLP(nn.Module):
             if weight_norm:
                 layer = nn.utils.parametrizations.weight_norm(layer)
             self.layers.append(layer)
-        self.activation = nn.Softplus(beta=softplus_beta)
+        self.activation = softplus_factory(softplus_beta, softplus_impl)()
 
     def _geometric_init(self, layer, i, last, in_dim, n_id, radius, inside_out, out_dim) -> None:
         with torch.no_grad():

@@ -1,0 +1,147 @@
+"""Softplus(beta) with its own first and second derivatives: the activation of every SDF network.
+
+The eikonal and normal losses differentiate the SDF gradient, so each Softplus is differentiated twice.
+PyTorch's native double backward of `softplus` recomputes the sigmoid several times and runs a chain of
+separate elementwise kernels (threshold masks, products, casts); with 256-wide layers under bf16 that
+elementwise work costs more than the matmuls. `FusedSoftplus` computes softplus and s = sigmoid(beta z)
+once, in one pass, and keeps s for both derivative orders:
+
+    h = softplus(z)              dh/dz = s              d(g * s)/dz = g * beta * s * (1 - s)
+
+Its three elementwise kernels are compiled by `torch.compile` (one fused loop each) when `compile=True`;
+`compile=False` runs the same formulas eagerly (the reference for the compiled kernels' tests). Values and
+derivatives equal `nn.Softplus(beta)`'s (tests/test_softplus.py): softplus's own threshold (linear above
+beta z > 20) is kept, and its derivative there is sigmoid's, within 2e-9 of 1.
+
+Choose with the top-level `softplus: native | fused` (conf/config.yaml); `native` is nn.Softplus.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import torch
+from torch import nn
+
+SOFTPLUS_IMPLS = ("native", "fused")
+THRESHOLD = 20.0  # nn.Softplus's: linear above beta * z > 20
+
+
+def _wide(t: torch.Tensor) -> torch.Tensor:
+    """t in at least fp32 (bf16 and fp16 inputs are computed in fp32; fp64 stays fp64)."""
+    return t.to(torch.promote_types(t.dtype, torch.float32))
+
+
+def _softplus_and_sigmoid(z: torch.Tensor, beta: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """(softplus_beta(z), sigmoid(beta z)) in z's dtype, computed in at least fp32."""
+    bz = _wide(z) * beta
+    h = torch.where(bz > THRESHOLD, bz, torch.log1p(torch.exp(torch.clamp(bz, max=THRESHOLD)))) / beta
+    return h.to(z.dtype), torch.sigmoid(bz).to(z.dtype)
+
+
+def _gate(grad: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
+    """First derivative: grad * s."""
+    return grad * s
+
+
+def _gate_backward(grad_out: torch.Tensor, grad: torch.Tensor, s: torch.Tensor,
+                   beta: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """Derivatives of grad * s(z): with respect to grad (grad_out * s) and to z (grad_out * grad * beta s (1-s))."""
+    sf = _wide(s)
+    d_grad = _wide(grad_out) * sf
+    d_z = d_grad * _wide(grad) * (beta * (1.0 - sf))
+    return d_grad.to(grad_out.dtype), d_z.to(grad_out.dtype)
+
+
+def _compiled(name: str, fn: Callable) -> Callable:
+    """fn compiled by torch.compile; a failure to build it is one error that names the way out."""
+    compiled = torch.compile(fn, dynamic=True)
+
+    def call(*args):
+        try:
+            return compiled(*args)
+        except Exception as error:  # the compiler's own errors are long; say what failed and what to do
+            raise RuntimeError(
+                f"softplus=fused: torch.compile could not build its {name!r} kernel ({type(error).__name__}: "
+                f"{str(error).splitlines()[0] if str(error) else ''}). It needs a C++ compiler on CPU or Triton on "
+                "CUDA; use softplus=native (the same values, eager)."
+            ) from error
+
+    return call
+
+
+class _Kernels:
+    """The three elementwise kernels, eager or compiled once per process (compilation is lazy)."""
+
+    def __init__(self, compiled: bool) -> None:
+        self.compiled = compiled
+        self._fns: dict[str, Callable] | None = None
+
+    def get(self) -> dict[str, Callable]:
+        if self._fns is None:
+            fns = {"act": _softplus_and_sigmoid, "gate": _gate, "gate_backward": _gate_backward}
+            if self.compiled:
+                fns = {name: _compiled(name, fn) for name, fn in fns.items()}
+            self._fns = fns
+        return self._fns
+
+
+_EAGER = _Kernels(compiled=False)
+_COMPILED = _Kernels(compiled=True)
+
+
+class _Gate(torch.autograd.Function):
+    """g * s(z), the Softplus backward, itself differentiable once more (for the eikonal loss)."""
+
+    @staticmethod
+    def forward(ctx, grad, z, s, beta, kernels):
+        ctx.save_for_backward(grad, s)
+        ctx.beta, ctx.kernels = beta, kernels
+        return kernels.get()["gate"](grad, s)
+
+    @staticmethod
+    def backward(ctx, grad_out):
+        grad, s = ctx.saved_tensors
+        d_grad, d_z = ctx.kernels.get()["gate_backward"](grad_out, grad, s, ctx.beta)
+        return d_grad, d_z, None, None, None
+
+
+class _Softplus(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, z, beta, kernels):
+        h, s = kernels.get()["act"](z, beta)
+        ctx.save_for_backward(z, s)
+        ctx.beta, ctx.kernels = beta, kernels
+        return h
+
+    @staticmethod
+    def backward(ctx, grad):
+        z, s = ctx.saved_tensors
+        return _Gate.apply(grad, z, s, ctx.beta, ctx.kernels), None, None
+
+
+class FusedSoftplus(nn.Module):
+    """Softplus(beta) with derivatives from one saved sigmoid; `compile=True` fuses its kernels."""
+
+    def __init__(self, beta: float = 100.0, compile: bool = True) -> None:
+        super().__init__()
+        self.beta = float(beta)
+        self.kernels = _COMPILED if compile else _EAGER
+
+    def forward(self, z: torch.Tensor) -> torch.Tensor:
+        # Under autocast z arrives in bf16 from the previous Linear; the kernels compute in fp32 and return
+        # z's dtype, so the next Linear reads it without a cast.
+        with torch.autocast(z.device.type, enabled=False):
+            return _Softplus.apply(z, self.beta, self.kernels)
+
+    def extra_repr(self) -> str:
+        return f"beta={self.beta}, compiled={self.kernels.compiled}"
+
+
+def softplus_factory(beta: float, impl: str) -> Callable[[], nn.Module]:
+    """A constructor of the chosen Softplus: `native` (nn.Softplus) or `fused` (FusedSoftplus, compiled)."""
+    if impl == "native":
+        return lambda: nn.Softplus(beta=beta)
+    if impl == "fused":
+        return lambda: FusedSoftplus(beta=beta, compile=True)
+    raise ValueError(f"softplus must be one of {SOFTPLUS_IMPLS}, got {impl!r}")

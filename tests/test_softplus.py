@@ -1,0 +1,125 @@
+"""softplus=fused (FusedSoftplus: own first and second derivatives, compiled kernels) against nn.Softplus, the
+exact path it replaces: values, SDF gradients and the parameter gradients of an eikonal loss (a second-order
+quantity) agree, eager and compiled, fp32 and bf16, on every geometry."""
+
+from __future__ import annotations
+
+import copy
+
+import pytest
+import torch
+from torch import nn
+
+from ncsdf.models.geometry import MLPGeometry
+from ncsdf.models.grid import GridGeometry
+from ncsdf.models.hybrid import HybridGeometry
+from ncsdf.models.softplus import FusedSoftplus, softplus_factory
+
+BETA = 100.0
+
+
+def test_eager_kernels_pass_gradcheck_and_gradgradcheck():
+    z = (torch.randn(64, dtype=torch.float64) * 0.05).requires_grad_(True)  # beta z spans the curved part
+    act = FusedSoftplus(BETA, compile=False)
+    assert torch.autograd.gradcheck(act, (z,))
+    assert torch.autograd.gradgradcheck(act, (z,))
+
+
+@pytest.mark.parametrize("compile", [False, True])
+def test_values_and_two_derivatives_match_native(compile):
+    # Beyond the threshold (beta z > 20) both are linear; near 0 both curve.
+    z = torch.cat([torch.linspace(-0.4, 0.4, 4001), torch.tensor([0.19, 0.21, 0.5, -0.5])]).requires_grad_(True)
+    outs = []
+    for act in (nn.Softplus(beta=BETA), FusedSoftplus(BETA, compile=compile)):
+        h = act(z)
+        (dh,) = torch.autograd.grad(h.sum(), z, create_graph=True)
+        (d2h,) = torch.autograd.grad(dh.sum(), z)
+        outs.append((h.detach(), dh.detach(), d2h))
+    (h0, d0, dd0), (h1, d1, dd1) = outs
+    torch.testing.assert_close(h1, h0, rtol=1e-6, atol=1e-8)
+    torch.testing.assert_close(d1, d0, rtol=1e-6, atol=1e-7)
+    torch.testing.assert_close(dd1, dd0, rtol=1e-4, atol=1e-3)  # beta s (1 - s) peaks at beta / 4 = 25
+    assert dd0.abs().max() > 20  # the second derivative was really exercised
+
+
+def fused_copy(model: nn.Module, compile: bool = True) -> nn.Module:
+    fused = copy.deepcopy(model)
+    for name, module in list(fused.named_modules()):
+        for child_name, child in list(module.named_children()):
+            if isinstance(child, nn.Softplus):
+                setattr(module, child_name, FusedSoftplus(child.beta, compile=compile))
+    return fused
+
+
+GEOMETRIES = {
+    "mlp": lambda impl: MLPGeometry(num_layers=4, hidden_dim=64, feature_dim=16, skip_layers=(2,), softplus_impl=impl),
+    "grid": lambda impl: GridGeometry(min_resolution=4, max_resolution=16, feature_dim=16, hidden_dim=32,
+                                      softplus_impl=impl),
+    "hybrid": lambda impl: HybridGeometry(hidden_dim=64, smooth_dim=16, max_resolution=16, decoder_hidden_dim=32,
+                                          feature_dim=16, softplus_impl=impl),
+}
+
+
+def eikonal_step(model: nn.Module, x: torch.Tensor):
+    sdf, feature, grad = model.sdf_and_gradient(x, create_graph=True)
+    loss = sdf.abs().mean() + ((grad.norm(dim=-1) - 1) ** 2).mean() + feature.square().mean()
+    params = torch.autograd.grad(loss, list(model.parameters()), allow_unused=True)
+    flat = torch.cat([p.reshape(-1) for p in params if p is not None])
+    return sdf.detach(), grad.detach(), flat
+
+
+@pytest.mark.parametrize("name", sorted(GEOMETRIES))
+def test_geometry_with_fused_softplus_matches_native(name):
+    torch.manual_seed(0)
+    native = GEOMETRIES[name]("native")
+    with torch.no_grad():  # off the initial sphere, so every layer's curvature matters
+        for p in native.parameters():
+            p.add_(0.05 * torch.randn_like(p))
+    torch.manual_seed(0)
+    built = GEOMETRIES[name]("fused")  # the config switch builds FusedSoftplus everywhere nn.Softplus was
+    assert not any(isinstance(m, nn.Softplus) for m in built.modules())
+    assert any(isinstance(m, FusedSoftplus) for m in built.modules())
+    fused = fused_copy(native)
+    x = torch.rand(2048, 3) * 1.6 - 0.8
+    s0, g0, p0 = eikonal_step(native, x)
+    s1, g1, p1 = eikonal_step(fused, x)
+    torch.testing.assert_close(s1, s0, rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(g1, g0, rtol=1e-4, atol=1e-5)
+    assert float((p1 - p0).norm() / p0.norm()) < 1e-4
+
+
+def test_fused_under_bf16_autocast_matches_native_under_bf16():
+    torch.manual_seed(0)
+    native = MLPGeometry(num_layers=4, hidden_dim=64, feature_dim=16, skip_layers=(2,), hidden_precision="bf16")
+    with torch.no_grad():
+        for p in native.parameters():
+            p.add_(0.05 * torch.randn_like(p))
+    fused = fused_copy(native)
+    x = torch.rand(2048, 3) * 1.6 - 0.8
+    s0, g0, p0 = eikonal_step(native, x)
+    s1, g1, p1 = eikonal_step(fused, x)
+    assert s1.dtype == torch.float32 and g1.dtype == torch.float32
+    # Both round the hidden activations to bf16 at different points (native: after its fp32 softplus, at the
+    # next Linear's cast; fused: at its output), so they agree within bf16's tolerance, not bit for bit.
+    rel = lambda a, b: float((a - b).norm() / b.norm())
+    assert rel(s1, s0) < 0.01 and rel(g1, g0) < 0.03 and rel(p1, p0) < 0.1
+
+
+def test_unknown_softplus_is_rejected():
+    with pytest.raises(ValueError, match="softplus must be one of"):
+        softplus_factory(BETA, "fast")
+
+
+def test_a_failed_compile_is_one_clear_error(monkeypatch):
+    import ncsdf.models.softplus as softplus
+
+    def broken_compile(fn, dynamic):
+        def run(*args):
+            raise OSError("cc1plus: not found\n(long compiler log)")
+        return run
+
+    monkeypatch.setattr(softplus.torch, "compile", broken_compile)
+    act = FusedSoftplus(BETA)
+    act.kernels = softplus._Kernels(compiled=True)  # fresh, so the patched compiler builds its kernels
+    with pytest.raises(RuntimeError, match=r"could not build its 'act' kernel \(OSError: cc1plus: not found\).*softplus=native"):
+        act(torch.randn(8))
