@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from conftest import compose_config
 
 from ncsdf.data.analytic import AnalyticRoom, render_analytic_scene
 from ncsdf.data.modules.scannet import ScanNetDataModule
@@ -185,3 +186,12 @@ def test_every_method_preset_trains_and_is_scored_through_launch_py(tmp_path):
     assert {"train/loss_depth", "train/loss_smooth", "train/beta"} <= logged["monosdf_grid"]
     assert "train/loss_normal" not in logged["neus"] and "train/loss_normal" not in logged["volsdf"]
     assert "train/prior_kept_fraction" in logged["neuris"]
+
+
+@pytest.mark.parametrize("method", ["monosdf_mlp", "monosdf_grid"])
+def test_depth_off_on_the_command_line_turns_a_presets_depth_loss_off(method):
+    on = compose_config([f"method={method}"])
+    off = compose_config([f"method={method}", "depth=off"])
+    assert on.system.lambda_d == 0.1 and on.dataset.load_depth is True
+    assert off.system.lambda_d == 0.0 and off.dataset.load_depth is False
+    assert off.system.lambda_smooth == on.system.lambda_smooth == 0.005  # the rest of the preset stays

@@ -20,8 +20,8 @@ sampler:
 system:
   lambda_n: 0.05
   lambda_e: 0.05
-  lambda_d: 0.1
   lambda_smooth: 0.005
+  # depth weight 0.1: set by depth=on (conf/depth/on.yaml), so `depth=off` on the command line turns it off
   color_reduction: mean
   color:
     num_layers: 2
