@@ -105,6 +105,13 @@ def test_fused_under_bf16_autocast_matches_native_under_bf16():
     assert rel(s1, s0) < 0.01 and rel(g1, g0) < 0.03 and rel(p1, p0) < 0.1
 
 
+def test_without_gradients_it_is_the_native_softplus():
+    z = torch.randn(1000) * 0.05
+    with torch.no_grad():
+        assert torch.equal(FusedSoftplus(BETA)(z.requires_grad_(True)), nn.Softplus(beta=BETA)(z))
+    assert torch.equal(FusedSoftplus(BETA)(z.detach()), nn.Softplus(beta=BETA)(z.detach()))
+
+
 def test_unknown_softplus_is_rejected():
     with pytest.raises(ValueError, match="softplus must be one of"):
         softplus_factory(BETA, "fast")
@@ -122,4 +129,4 @@ def test_a_failed_compile_is_one_clear_error(monkeypatch):
     act = FusedSoftplus(BETA)
     act.kernels = softplus._Kernels(compiled=True)  # fresh, so the patched compiler builds its kernels
     with pytest.raises(RuntimeError, match=r"could not build its 'act' kernel \(OSError: cc1plus: not found\).*softplus=native"):
-        act(torch.randn(8))
+        act(torch.randn(8, requires_grad=True))

@@ -129,6 +129,9 @@ class FusedSoftplus(nn.Module):
         self.kernels = _COMPILED if compile else _EAGER
 
     def forward(self, z: torch.Tensor) -> torch.Tensor:
+        if not (torch.is_grad_enabled() and z.requires_grad):
+            # No derivative will be taken (up-sampling, validation, mesh export): the native kernel alone.
+            return nn.functional.softplus(z, self.beta)
         # Under autocast z arrives in bf16 from the previous Linear; the kernels compute in fp32 and return
         # z's dtype, so the next Linear reads it without a cast.
         with torch.autocast(z.device.type, enabled=False):
