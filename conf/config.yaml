@@ -44,7 +44,7 @@ system:
   lambda_n: 0.1            # paper 4.1
   lambda_e: 0.1            # paper 4.1
   normal_error: l1_cos     # L1 + (1 - cos) (paper eq. 14, MonoSDF); angle: the angle in radians (NeuRIS)
-  color_reduction: mean    # L1 mean over rays and channels (MonoSDF's code); ray_sum: per-ray L1 norm (NC-SDF eq. 13, NeuS)
+  color_reduction: ray_sum # per-ray L1 norm (NC-SDF eq. 13, NeuS): +3.6 F points over mean on 3 seeds (docs/results.md); mean: over rays and channels (MonoSDF)
   lambda_smooth: 0.0       # MonoSDF's smoothness of SDF normals between nearby points (its presets: 0.005)
   smooth_offset: 0.01      # neighbour offset U(-0.005, 0.005)^3 (MonoSDF)
   lr: ${schedule.lr}
