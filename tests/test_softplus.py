@@ -4,8 +4,6 @@ quantity) agree, eager and compiled, fp32 and bf16, on every geometry."""
 
 from __future__ import annotations
 
-import copy
-
 import pytest
 import torch
 from torch import nn
@@ -42,15 +40,6 @@ def test_values_and_two_derivatives_match_native(compile):
     assert dd0.abs().max() > 20  # the second derivative was really exercised
 
 
-def fused_copy(model: nn.Module, compile: bool = True) -> nn.Module:
-    fused = copy.deepcopy(model)
-    for name, module in list(fused.named_modules()):
-        for child_name, child in list(module.named_children()):
-            if isinstance(child, nn.Softplus):
-                setattr(module, child_name, FusedSoftplus(child.beta, compile=compile))
-    return fused
-
-
 GEOMETRIES = {
     "mlp": lambda impl: MLPGeometry(num_layers=4, hidden_dim=64, feature_dim=16, skip_layers=(2,), softplus_impl=impl),
     "grid": lambda impl: GridGeometry(min_resolution=4, max_resolution=16, feature_dim=16, hidden_dim=32,
@@ -75,11 +64,10 @@ def test_geometry_with_fused_softplus_matches_native(name):
     with torch.no_grad():  # off the initial sphere, so every layer's curvature matters
         for p in native.parameters():
             p.add_(0.05 * torch.randn_like(p))
-    torch.manual_seed(0)
-    built = GEOMETRIES[name]("fused")  # the config switch builds FusedSoftplus everywhere nn.Softplus was
-    assert not any(isinstance(m, nn.Softplus) for m in built.modules())
-    assert any(isinstance(m, FusedSoftplus) for m in built.modules())
-    fused = fused_copy(native)
+    fused = GEOMETRIES[name]("fused")  # the config switch builds FusedSoftplus everywhere nn.Softplus was
+    assert not any(isinstance(m, nn.Softplus) for m in fused.modules())
+    assert any(isinstance(m, FusedSoftplus) for m in fused.modules())
+    fused.load_state_dict(native.state_dict())
     x = torch.rand(2048, 3) * 1.6 - 0.8
     s0, g0, p0 = eikonal_step(native, x)
     s1, g1, p1 = eikonal_step(fused, x)
@@ -94,7 +82,9 @@ def test_fused_under_bf16_autocast_matches_native_under_bf16():
     with torch.no_grad():
         for p in native.parameters():
             p.add_(0.05 * torch.randn_like(p))
-    fused = fused_copy(native)
+    fused = MLPGeometry(num_layers=4, hidden_dim=64, feature_dim=16, skip_layers=(2,), hidden_precision="bf16",
+                        softplus_impl="fused")
+    fused.load_state_dict(native.state_dict())
     x = torch.rand(2048, 3) * 1.6 - 0.8
     s0, g0, p0 = eikonal_step(native, x)
     s1, g1, p1 = eikonal_step(fused, x)
@@ -118,7 +108,7 @@ def test_unknown_softplus_is_rejected():
 
 
 def test_a_failed_compile_is_one_clear_error(monkeypatch):
-    import ncsdf.models.softplus as softplus
+    from ncsdf.models import softplus
 
     def broken_compile(fn, dynamic):
         def run(*args):

@@ -95,6 +95,7 @@ class _Gate(torch.autograd.Function):
 
     @staticmethod
     def forward(ctx, grad, z, s, beta, kernels):
+        # z is an input only so that autograd routes the derivative with respect to z (d_z below) to it.
         ctx.save_for_backward(grad, s)
         ctx.beta, ctx.kernels = beta, kernels
         return kernels.get()["gate"](grad, s)
