@@ -4,6 +4,7 @@ over ranks, and a 2-process CPU (gloo) run through launch.py that writes one run
 from __future__ import annotations
 
 import datetime
+import faulthandler
 import json
 import subprocess
 import sys
@@ -78,33 +79,40 @@ class _Toy(nn.Module):
         return self.b(h).sum() if stage2 else h.sum()
 
 
+def _three_steps_under(cls, rank: int) -> dict:
+    """Two stage-1 steps and one stage-2 step of _Toy wrapped by strategy class `cls`; whether each weight's
+    gradient came out equal on both ranks. The DDP wrapper is freed when this returns: freeing it after
+    the process group is destroyed can hang the worker."""
+    torch.manual_seed(0)
+    model = _Toy()
+    model.b.requires_grad_(False)
+    ddp = cls(parallel_devices=[torch.device("cpu")] * 2, find_unused_parameters=True)._setup_model(model)
+    frozen_after_wrap = not model.b.weight.requires_grad
+    torch.manual_seed(100 + rank)  # each rank its own data
+    for stage2 in (False, False, True):
+        model.b.requires_grad_(stage2)
+        model.zero_grad(set_to_none=True)
+        ddp(torch.randn(8, 3), stage2).backward()
+    grads = torch.cat([model.a.weight.grad.reshape(-1), model.b.weight.grad.reshape(-1)])
+    gathered = [torch.zeros_like(grads) for _ in range(2)]
+    dist.all_gather(gathered, grads)
+    return {"frozen_after_wrap": frozen_after_wrap,
+            "a_equal": torch.equal(gathered[0][:9], gathered[1][:9]),
+            "b_equal": torch.equal(gathered[0][9:], gathered[1][9:])}
+
+
 def _grad_sync_worker(rank: int, store: str, out: str) -> None:
     from lightning.pytorch.strategies import DDPStrategy as LightningDDPStrategy
 
     from ncsdf.distributed import DDPStrategy
 
+    faulthandler.dump_traceback_later(240, exit=True)  # a hung worker prints where it hangs, then exits
     # a bounded wait: a rank that never arrives fails the test instead of hanging it
     dist.init_process_group("gloo", init_method=f"file://{store}", rank=rank, world_size=2,
                             timeout=datetime.timedelta(seconds=120))
-    result = {}
     try:
-        for name, cls in (("ncsdf", DDPStrategy), ("lightning", LightningDDPStrategy)):
-            torch.manual_seed(0)
-            model = _Toy()
-            model.b.requires_grad_(False)
-            ddp = cls(parallel_devices=[torch.device("cpu")] * 2, find_unused_parameters=True)._setup_model(model)
-            frozen_after_wrap = not model.b.weight.requires_grad
-            torch.manual_seed(100 + rank)  # each rank its own data
-            for stage2 in (False, False, True):
-                model.b.requires_grad_(stage2)
-                model.zero_grad(set_to_none=True)
-                ddp(torch.randn(8, 3), stage2).backward()
-            grads = torch.cat([model.a.weight.grad.reshape(-1), model.b.weight.grad.reshape(-1)])
-            gathered = [torch.zeros_like(grads) for _ in range(2)]
-            dist.all_gather(gathered, grads)
-            result[name] = {"frozen_after_wrap": frozen_after_wrap,
-                            "a_equal": torch.equal(gathered[0][:9], gathered[1][:9]),
-                            "b_equal": torch.equal(gathered[0][9:], gathered[1][9:])}
+        result = {name: _three_steps_under(cls, rank)
+                  for name, cls in (("ncsdf", DDPStrategy), ("lightning", LightningDDPStrategy))}
         if rank == 0:
             torch.save(result, out)
     finally:
