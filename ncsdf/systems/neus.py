@@ -198,7 +198,7 @@ class NeuSSystem(L.LightningModule):
             if self._nonfinite_in_row >= self.hparams.max_nonfinite:
                 raise NonFiniteLossError(
                     f"training stopped at step {self.global_step}: the loss was non-finite "
-                    f"{self._nonfinite_in_row} steps in a row ({ {k: float(v) for k, v in losses.items()} }); "
+                    f"{self._nonfinite_in_row} steps in a row ({ {k: float(v.detach()) for k, v in losses.items()} }); "
                     "lower the learning rate or check the input data"
                 )
             return None  # skip this step's update
