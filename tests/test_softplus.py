@@ -49,6 +49,19 @@ GEOMETRIES = {
 }
 
 
+def perturbed_pair(build):
+    """build("native") moved off its initial sphere (so every layer's curvature matters), and build("fused")
+    with the same weights: the model the config switch builds, compared on equal parameters."""
+    torch.manual_seed(0)
+    native = build("native")
+    with torch.no_grad():
+        for p in native.parameters():
+            p.add_(0.05 * torch.randn_like(p))
+    fused = build("fused")
+    fused.load_state_dict(native.state_dict())
+    return native, fused
+
+
 def eikonal_step(model: nn.Module, x: torch.Tensor):
     sdf, feature, grad = model.sdf_and_gradient(x, create_graph=True)
     loss = sdf.abs().mean() + ((grad.norm(dim=-1) - 1) ** 2).mean() + feature.square().mean()
@@ -59,15 +72,10 @@ def eikonal_step(model: nn.Module, x: torch.Tensor):
 
 @pytest.mark.parametrize("name", sorted(GEOMETRIES))
 def test_geometry_with_fused_softplus_matches_native(name):
-    torch.manual_seed(0)
-    native = GEOMETRIES[name]("native")
-    with torch.no_grad():  # off the initial sphere, so every layer's curvature matters
-        for p in native.parameters():
-            p.add_(0.05 * torch.randn_like(p))
-    fused = GEOMETRIES[name]("fused")  # the config switch builds FusedSoftplus everywhere nn.Softplus was
+    native, fused = perturbed_pair(GEOMETRIES[name])
+    # the config switch builds FusedSoftplus everywhere nn.Softplus was
     assert not any(isinstance(m, nn.Softplus) for m in fused.modules())
     assert any(isinstance(m, FusedSoftplus) for m in fused.modules())
-    fused.load_state_dict(native.state_dict())
     x = torch.rand(2048, 3) * 1.6 - 0.8
     s0, g0, p0 = eikonal_step(native, x)
     s1, g1, p1 = eikonal_step(fused, x)
@@ -77,14 +85,8 @@ def test_geometry_with_fused_softplus_matches_native(name):
 
 
 def test_fused_under_bf16_autocast_matches_native_under_bf16():
-    torch.manual_seed(0)
-    native = MLPGeometry(num_layers=4, hidden_dim=64, feature_dim=16, skip_layers=(2,), hidden_precision="bf16")
-    with torch.no_grad():
-        for p in native.parameters():
-            p.add_(0.05 * torch.randn_like(p))
-    fused = MLPGeometry(num_layers=4, hidden_dim=64, feature_dim=16, skip_layers=(2,), hidden_precision="bf16",
-                        softplus_impl="fused")
-    fused.load_state_dict(native.state_dict())
+    native, fused = perturbed_pair(lambda impl: MLPGeometry(num_layers=4, hidden_dim=64, feature_dim=16, skip_layers=(2,),
+                                                            hidden_precision="bf16", softplus_impl=impl))
     x = torch.rand(2048, 3) * 1.6 - 0.8
     s0, g0, p0 = eikonal_step(native, x)
     s1, g1, p1 = eikonal_step(fused, x)
