@@ -104,3 +104,13 @@ def test_benchmarks_that_build_from_config(capsys):
     assert any(r.get("position_input") is False for r in rows)
     assert any(r.get("stage") == 1 for r in rows)
     assert result["steps"] == 2 and np.isfinite(result["median_ms"])
+
+
+@pytest.mark.parametrize("geometry", ["mlp", "hybrid"])
+def test_forward_gradient_benchmark_matches_autograd(geometry, capsys):
+    """The benchmark's forward-mode Jacobian gives autograd's SDF gradient and parameter gradients."""
+    load_benchmark("forward_gradient").main([f"geometry={geometry}", "size=tiny", "--points", "300", "--repeats", "1"])
+    (row,) = json_lines(capsys.readouterr().out)
+    assert row["geometry"] == {"mlp": "MLPGeometry", "hybrid": "HybridGeometry"}[geometry]
+    assert row["gradient_max_abs"] > 0.5  # a real gradient, not zeros on both sides
+    assert row["gradient_max_abs_diff"] < 1e-4 and row["parameter_grad_max_rel_diff"] < 1e-4
