@@ -42,9 +42,9 @@ METHOD_NAMES = {
     "ncsdf": "NC-SDF (ours)",
 }
 NAMES = {**METHOD_NAMES, **ROW_NAMES}
-# Paired effects: (design row, its baseline row).
+# Paired effects: (design row, its baseline row). The last one is our texture gate against the paper's stage 2.
 EFFECTS = (("hybrid", "mlp_baseline"), ("mlp_ips", "mlp_baseline"), ("hybrid_ips", "hybrid"),
-           ("ours", "hybrid_ips"), ("ours_paper", "hybrid_ips"))
+           ("ours", "hybrid_ips"), ("ours_paper", "hybrid_ips"), ("ours", "ours_paper"))
 
 
 @dataclass

@@ -140,3 +140,12 @@ def test_multirun_jobs_are_grouped_by_sweep_and_named_by_row_and_seed(tmp_path):
         assert hydra_run_identity() == ((tmp_path / "sweep").as_posix(), "hybrid-ips-s2")
     finally:
         HydraConfig.instance().cfg = None
+
+
+def test_the_texture_gate_is_paired_against_the_papers_stage_2(tmp_path, capsys):
+    for seed, (ours, paper) in enumerate(((0.60, 0.57), (0.62, 0.60), (0.66, 0.62))):
+        make_run(tmp_path, f"ours_{seed}", "ours", seed, ours)
+        make_run(tmp_path, f"paper_{seed}", "ours_paper", seed, paper)
+    assert main([str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "| Ours - Ours (paper stage 2) | +0.030 |" in out and "| yes |" in out  # diffs 0.03, 0.02, 0.04
