@@ -29,22 +29,20 @@ from hydra.utils import instantiate
 from torch import nn
 
 from ncsdf.models.geometry import MLPGeometry
-from ncsdf.models.grid_encoding import MultiResGrid
+from ncsdf.models.grid_encoding import MultiResGrid, corner_weights
 from ncsdf.models.hybrid import HybridGeometry
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
 
 def encoding_jacobian(encoding, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """[x, sin(2^k x), cos(2^k x)] and its Jacobian (N, 3, E); each channel depends on one coordinate."""
+    """The encoding [x, sin(2^k x), cos(2^k x)] and its Jacobian (N, 3, E); each channel depends on one coordinate."""
     scaled = x[:, None, :] * encoding.freqs[:, None]  # (N, F, 3)
-    sin, cos = torch.sin(scaled), torch.cos(scaled)
-    value = torch.cat([x, sin.flatten(-2), cos.flatten(-2)], dim=-1)
     eye = torch.eye(3, dtype=x.dtype)
-    d_sin = (cos * encoding.freqs[:, None])[:, None] * eye[None, :, None, :]  # (N, 3, F, 3)
-    d_cos = (-sin * encoding.freqs[:, None])[:, None] * eye[None, :, None, :]
+    d_sin = (torch.cos(scaled) * encoding.freqs[:, None])[:, None] * eye[None, :, None, :]  # (N, 3, F, 3)
+    d_cos = (-torch.sin(scaled) * encoding.freqs[:, None])[:, None] * eye[None, :, None, :]
     jac = torch.cat([eye.expand(x.shape[0], 3, 3), d_sin.flatten(-2), d_cos.flatten(-2)], dim=-1)
-    return value, jac
+    return encoding(x), jac
 
 
 def linear_jacobian(layer: nn.Module, h: torch.Tensor, jac: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -72,26 +70,19 @@ def sdf_mlp_jacobian(mlp, encoded: torch.Tensor, enc_jac: torch.Tensor, beta: fl
 
 def grid_jacobian(grid: MultiResGrid, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Trilinear features (N, L*C) and their Jacobian (N, 3, L*C) from one gather of the corners."""
-    u = ((x / grid.bound).clamp(-1.0, 1.0) + 1.0) * 0.5
-    pos = u[:, None, :] * grid._res[:, None]
-    base = torch.minimum(pos.detach().floor(), grid._res[:, None] - 1.0)
-    frac = pos - base
-    wa = torch.stack([1.0 - frac, frac], dim=-1)  # (N, L, 3, 2)
+    wa, rows = grid.cells(x)  # (N, L, 3, 2), (N, L, 8)
     sign = torch.tensor([-1.0, 1.0], dtype=x.dtype)
-    shape = (*frac.shape[:-1], 8)
-    w = (wa[..., 0, :, None, None] * wa[..., 1, None, :, None] * wa[..., 2, None, None, :]).reshape(shape)
-    dw = torch.stack([
-        (sign[:, None, None] * wa[..., 1, None, :, None] * wa[..., 2, None, None, :]).reshape(shape),
-        (wa[..., 0, :, None, None] * sign[None, :, None] * wa[..., 2, None, None, :]).reshape(shape),
-        (wa[..., 0, :, None, None] * wa[..., 1, None, :, None] * sign[None, None, :]).reshape(shape),
-    ], dim=-2)  # (N, L, 3, 8): d w / d frac
+    d_wa = []
+    for axis in range(3):  # d w / d frac_axis: that axis's factors [1 - f, f] become [-1, 1]
+        d = wa.clone()
+        d[..., axis, :] = sign
+        d_wa.append(corner_weights(d))
     inside = (x.abs() < grid.bound).to(x.dtype)  # the clamp's derivative
-    dw = dw * (grid._res[None, :, None] * 0.5 / grid.bound * inside[:, None, :])[..., None]
-    rows = grid.corner_index(base.long())
-    channels = grid.features_per_level
-    values = grid.table.index_select(0, rows.reshape(-1)).reshape(-1, 8, channels)
-    n, levels = x.shape[0], grid.num_levels
-    out = torch.bmm(torch.cat([w[..., None, :], dw], dim=-2).reshape(-1, 4, 8), values).reshape(n, levels, 4, channels)
+    dfrac_dx = torch.tensor(grid.resolutions, dtype=x.dtype)[None, :, None] * 0.5 / grid.bound * inside[:, None, :]
+    dw = torch.stack(d_wa, dim=-2) * dfrac_dx[..., None]  # (N, L, 3, 8)
+    weights = torch.cat([corner_weights(wa)[..., None, :], dw], dim=-2).reshape(-1, 4, 8)
+    n, levels, channels = x.shape[0], grid.num_levels, grid.features_per_level
+    out = torch.bmm(weights, grid.corner_values(rows)).reshape(n, levels, 4, channels)
     return out[:, :, 0].reshape(n, levels * channels), out[:, :, 1:].permute(0, 2, 1, 3).reshape(n, 3, levels * channels)
 
 

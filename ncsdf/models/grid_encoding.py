@@ -20,6 +20,14 @@ _PRIMES = (1, 2654435761, 805459861)  # instant-NGP spatial hash primes (first o
 _CORNERS = torch.tensor([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], dtype=torch.long)
 
 
+def corner_weights(wa: torch.Tensor) -> torch.Tensor:
+    """Per-axis factors (..., 3, 2) -> their products for the cell's 8 corners (..., 8), `_CORNERS` order.
+
+    With wa = [1 - frac, frac] these are the trilinear weights; with one axis replaced by [-1, 1], their
+    derivative along that axis (as `benchmarks/forward_gradient.py` uses them)."""
+    return (wa[..., 0, :, None, None] * wa[..., 1, None, :, None] * wa[..., 2, None, None, :]).reshape(*wa.shape[:-2], 8)
+
+
 def level_resolutions(num_levels: int, min_resolution: int, max_resolution: int) -> list[int]:
     """Cells per axis of each level: a geometric progression from the coarsest to the finest."""
     if num_levels == 1:
@@ -88,17 +96,23 @@ class MultiResGrid(nn.Module):
             dense = torch.where(self._hashed[:, None], h, dense)
         return dense + self._offset[:, None]
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        shape = x.shape[:-1]
-        x = x.reshape(-1, 3)
+    def cells(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """x (N, 3) -> per-axis linear weights [1 - frac, frac] (N, L, 3, 2), which carry the gradient
+        w.r.t. x, and the table rows of each level's 8 cell corners (N, L, 8)."""
         u = ((x / self.bound).clamp(-1.0, 1.0) + 1.0) * 0.5  # [0, 1]
         pos = u[:, None, :] * self._res[:, None]  # (N, L, 3) in cell units
         base = torch.minimum(pos.detach().floor(), self._res[:, None] - 1.0)
-        frac = pos - base  # carries the gradient w.r.t. x
-        wa = torch.stack([1.0 - frac, frac], dim=-1)  # (N, L, 3, 2) per-axis linear weights
-        w = (wa[..., 0, :, None, None] * wa[..., 1, None, :, None] * wa[..., 2, None, None, :]).reshape(*frac.shape[:-1], 8)
-        rows = self.corner_index(base.long())
+        frac = pos - base
+        return torch.stack([1.0 - frac, frac], dim=-1), self.corner_index(base.long())
+
+    def corner_values(self, rows: torch.Tensor) -> torch.Tensor:
+        """Table rows (N, L, 8) -> their features (N * L, 8, C)."""
         # index_select: measured 2x faster than advanced indexing (forward + double backward) on CPU
-        values = self.table.index_select(0, rows.reshape(-1)).reshape(-1, 8, self.features_per_level)  # (N * L, 8, C)
-        feat = torch.bmm(w.reshape(-1, 1, 8), values)  # weighted corner sum; bmm beats mul+sum on CPU
+        return self.table.index_select(0, rows.reshape(-1)).reshape(-1, 8, self.features_per_level)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        shape = x.shape[:-1]
+        wa, rows = self.cells(x.reshape(-1, 3))
+        w = corner_weights(wa)  # (N, L, 8)
+        feat = torch.bmm(w.reshape(-1, 1, 8), self.corner_values(rows))  # weighted corner sum; bmm beats mul+sum on CPU
         return feat.reshape(*shape, self.out_dim)
