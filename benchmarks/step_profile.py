@@ -54,7 +54,7 @@ def main(argv: list[str] | None = None) -> None:
         dm = instantiate(cfg.dataset)
         dm.setup("fit")
         system = instantiate(cfg.system)
-    optimizer = torch.optim.Adam(system.parameter_groups(), lr=cfg.schedule.lr)
+    optimizer = system.optimizer()  # training's own Adam (groups, lr, fused or not)
     total_steps = cfg.schedule.max_steps
     step_for_sampler = total_steps // 2
 

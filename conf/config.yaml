@@ -52,6 +52,7 @@ system:
   lr_final_ratio: ${schedule.lr_final_ratio}
   cos_anneal_steps: ${schedule.cos_anneal_steps}
   val_chunk: ${schedule.val_chunk}
+  fused_adam: false        # true: torch's fused Adam kernel, the same update up to float rounding (tests/test_optimizer.py)
 
 callbacks:
   mesh_export:

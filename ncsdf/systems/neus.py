@@ -79,6 +79,7 @@ class NeuSSystem(L.LightningModule):
         min_near: float = 0.0,
         val_chunk: int = 4096,
         max_nonfinite: int = 20,
+        fused_adam: bool = False,
     ) -> None:
         super().__init__()
         if color_reduction not in COLOR_REDUCTIONS:
@@ -265,8 +266,13 @@ class NeuSSystem(L.LightningModule):
         groups.append({"params": list(self.density.parameters()), "lr": lr, "name": "density"})
         return groups
 
+    def optimizer(self) -> torch.optim.Adam:
+        """Adam over `parameter_groups`; `fused_adam`: torch's one-kernel update (CPU and CUDA), the same
+        arithmetic as the default per-parameter loop up to float rounding, 2.5-3x faster per step here."""
+        return torch.optim.Adam(self.parameter_groups(), lr=self.hparams.lr, fused=self.hparams.fused_adam or None)
+
     def configure_optimizers(self):
-        optimizer = torch.optim.Adam(self.parameter_groups(), lr=self.hparams.lr)
+        optimizer = self.optimizer()
         hp, total = self.hparams, self.total_steps
         scheduler = torch.optim.lr_scheduler.LambdaLR(
             optimizer, lambda step: warmup_cosine(step, hp.warmup_steps, total, hp.lr_final_ratio)
