@@ -122,3 +122,28 @@ def test_a_failed_compile_is_one_clear_error(monkeypatch):
     act.kernels = softplus._Kernels(compiled=True)  # fresh, so the patched compiler builds its kernels
     with pytest.raises(RuntimeError, match=r"could not build its 'act' kernel \(OSError: cc1plus: not found\).*softplus=native"):
         act(torch.randn(8, requires_grad=True))
+
+
+@pytest.mark.parametrize("compile", [False, True])
+@pytest.mark.parametrize("z_dtype,out_dtype", [(torch.float32, torch.bfloat16), (torch.bfloat16, torch.float32)])
+def test_a_change_of_precision_inside_the_kernel(compile, z_dtype, out_dtype):
+    """FusedSoftplus(z, out_dtype) (how the bf16 MLPs pass from the fp32 input layer to bf16 and back to the
+    fp32 output layer, with no separate cast pass): its values and first and second derivatives, each in the
+    dtype autograd expects (d/dz in z's dtype), against nn.Softplus in fp64 on the same z."""
+    z0 = torch.cat([torch.linspace(-0.1, 0.1, 2001), torch.tensor([0.19, 0.21, 0.5, -0.5])]).to(z_dtype)
+    weight = torch.linspace(0.5, 1.5, z0.numel(), dtype=torch.float64)  # a non-uniform upstream gradient
+    outs = []
+    for act, dtype in ((nn.Softplus(beta=BETA), torch.float64),
+                       (lambda z: FusedSoftplus(BETA, compile=compile)(z, out_dtype), z_dtype)):
+        z = z0.to(dtype).requires_grad_(True)
+        h = act(z)
+        (dh,) = torch.autograd.grad((h.double() * weight).sum(), z, create_graph=True)
+        (d2h,) = torch.autograd.grad((dh.double() * weight).sum(), z)
+        outs.append((h, dh, d2h))
+    (h0, d0, dd0), (h1, d1, dd1) = outs
+    assert h1.dtype == out_dtype and d1.dtype == z_dtype and dd1.dtype == z_dtype
+    # bf16 keeps 8 bits: one rounding of each result (2^-9 relative), at most a few near zero crossings
+    torch.testing.assert_close(h1.double(), h0.detach(), rtol=8e-3, atol=1e-5)
+    torch.testing.assert_close(d1.double(), d0.detach(), rtol=8e-3, atol=1e-3)
+    torch.testing.assert_close(dd1.double(), dd0, rtol=8e-3, atol=0.1)  # beta s (1 - s) w peaks near 37
+    assert dd0.abs().max() > 20

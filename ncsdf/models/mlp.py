@@ -16,7 +16,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from ncsdf.models.softplus import softplus_factory
+from ncsdf.models.softplus import FusedSoftplus, softplus_factory
 
 HIDDEN_PRECISIONS = ("fp32", "bf16")
 
@@ -59,7 +59,10 @@ class MLP(nn.Sequential):
             if i == last:
                 h = h.float()
             with hidden_autocast(h, enabled=first_mixed <= i < last):  # the output Linear stays fp32
-                h = module(h)
+                if isinstance(module, FusedSoftplus):  # it writes the dtype the next Linear reads
+                    h = module(h, torch.bfloat16 if first_mixed <= i + 1 < last else torch.float32)
+                else:
+                    h = module(h)
         return h
 
 
@@ -122,13 +125,19 @@ class SDFMLP(nn.Module):
         h = encoded
         last = len(self.layers) - 1
         mixed = self.hidden_precision == "bf16"
+        fused = isinstance(self.activation, FusedSoftplus)
         for i, layer in enumerate(self.layers):
             if i in self.skip_layers:
-                h = torch.cat([h.to(encoded.dtype), encoded], dim=-1) / np.sqrt(2.0)
+                if mixed and fused:  # h is bf16 already: join in bf16 (the Linear would cast the join to bf16 anyway)
+                    h = torch.cat([h, encoded.to(h.dtype)], dim=-1) * (1.0 / np.sqrt(2.0))
+                else:
+                    h = torch.cat([h.to(encoded.dtype), encoded], dim=-1) / np.sqrt(2.0)
             if mixed and i == last:
                 h = h.float()
             with hidden_autocast(h, enabled=mixed and 0 < i < last):  # input and output layers stay fp32
                 h = layer(h)
-                if i < last:
+                if i < last and mixed and fused:  # the activation writes the dtype the next layer reads
+                    h = self.activation(h, torch.bfloat16 if i + 1 < last else torch.float32)
+                elif i < last:
                     h = self.activation(h)
         return h

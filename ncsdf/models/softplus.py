@@ -3,10 +3,14 @@
 The eikonal and normal losses differentiate the SDF gradient, so each Softplus is differentiated twice.
 PyTorch's native double backward of `softplus` recomputes the sigmoid several times and runs a chain of
 separate elementwise kernels (threshold masks, products, casts); with 256-wide layers under bf16 that
-elementwise work costs more than the matmuls. `FusedSoftplus` computes softplus and s = sigmoid(beta z)
-once, in one pass, and keeps s for both derivative orders:
+elementwise work costs more than the matmuls. `FusedSoftplus` keeps only z and computes each derivative
+order in one pass from it, s = sigmoid(beta z) recomputed in fp32 inside the kernel:
 
     h = softplus(z)              dh/dz = s              d(g * s)/dz = g * beta * s * (1 - s)
+
+(Reading z costs what reading a saved s would; it saves writing s, and under bf16 it keeps the curvature
+s (1 - s) exact where s is within bf16's spacing of 1.) A change of precision between layers (fp32 input
+layer -> bf16 hidden layers -> fp32 output layer) happens inside the kernels too: `forward(z, out_dtype)`.
 
 Its three elementwise kernels are compiled by `torch.compile` (one fused loop each) when `compile=True`;
 `compile=False` runs the same formulas eagerly (the reference for the compiled kernels' tests). Values and
@@ -32,25 +36,25 @@ def _wide(t: torch.Tensor) -> torch.Tensor:
     return t.to(torch.promote_types(t.dtype, torch.float32))
 
 
-def _softplus_and_sigmoid(z: torch.Tensor, beta: float) -> tuple[torch.Tensor, torch.Tensor]:
-    """(softplus_beta(z), sigmoid(beta z)) in z's dtype, computed in at least fp32."""
+def _softplus(z: torch.Tensor, beta: float, out_dtype: torch.dtype) -> torch.Tensor:
+    """softplus_beta(z) in out_dtype, computed in at least fp32."""
     bz = _wide(z) * beta
-    h = torch.where(bz > THRESHOLD, bz, torch.log1p(torch.exp(torch.clamp(bz, max=THRESHOLD)))) / beta
-    return h.to(z.dtype), torch.sigmoid(bz).to(z.dtype)
+    return (torch.where(bz > THRESHOLD, bz, torch.log1p(torch.exp(torch.clamp(bz, max=THRESHOLD)))) / beta).to(out_dtype)
 
 
-def _gate(grad: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
-    """First derivative: grad * s."""
-    return grad * s
+def _gate(grad: torch.Tensor, z: torch.Tensor, beta: float) -> torch.Tensor:
+    """First derivative: grad * s(z), in z's dtype."""
+    return (_wide(grad) * torch.sigmoid(_wide(z) * beta)).to(z.dtype)
 
 
-def _gate_backward(grad_out: torch.Tensor, grad: torch.Tensor, s: torch.Tensor,
+def _gate_backward(grad_out: torch.Tensor, grad: torch.Tensor, z: torch.Tensor,
                    beta: float) -> tuple[torch.Tensor, torch.Tensor]:
-    """Derivatives of grad * s(z): with respect to grad (grad_out * s) and to z (grad_out * grad * beta s (1-s))."""
-    sf = _wide(s)
+    """Derivatives of grad * s(z): with respect to grad (grad_out * s, in grad's dtype) and to z
+    (grad_out * grad * beta s (1-s), in z's dtype)."""
+    sf = torch.sigmoid(_wide(z) * beta)
     d_grad = _wide(grad_out) * sf
     d_z = d_grad * _wide(grad) * (beta * (1.0 - sf))
-    return d_grad.to(grad_out.dtype), d_z.to(grad_out.dtype)
+    return d_grad.to(grad.dtype), d_z.to(z.dtype)
 
 
 def _compiled(name: str, fn: Callable) -> Callable:
@@ -79,7 +83,7 @@ class _Kernels:
 
     def get(self) -> dict[str, Callable]:
         if self._fns is None:
-            fns = {"act": _softplus_and_sigmoid, "gate": _gate, "gate_backward": _gate_backward}
+            fns = {"act": _softplus, "gate": _gate, "gate_backward": _gate_backward}
             if self.compiled:
                 fns = {name: _compiled(name, fn) for name, fn in fns.items()}
             self._fns = fns
@@ -94,49 +98,50 @@ class _Gate(torch.autograd.Function):
     """g * s(z), the Softplus backward, itself differentiable once more (for the eikonal loss)."""
 
     @staticmethod
-    def forward(ctx, grad, z, s, beta, kernels):
-        # z is an input only so that autograd routes the derivative with respect to z (d_z below) to it.
-        ctx.save_for_backward(grad, s)
+    def forward(ctx, grad, z, beta, kernels):
+        ctx.save_for_backward(grad, z)
         ctx.beta, ctx.kernels = beta, kernels
-        return kernels.get()["gate"](grad, s)
+        return kernels.get()["gate"](grad, z, beta)
 
     @staticmethod
     def backward(ctx, grad_out):
-        grad, s = ctx.saved_tensors
-        d_grad, d_z = ctx.kernels.get()["gate_backward"](grad_out, grad, s, ctx.beta)
-        return d_grad, d_z, None, None, None
+        grad, z = ctx.saved_tensors
+        d_grad, d_z = ctx.kernels.get()["gate_backward"](grad_out, grad, z, ctx.beta)
+        return d_grad, d_z, None, None
 
 
 class _Softplus(torch.autograd.Function):
     @staticmethod
-    def forward(ctx, z, beta, kernels):
-        h, s = kernels.get()["act"](z, beta)
-        ctx.save_for_backward(z, s)
+    def forward(ctx, z, beta, kernels, out_dtype):
+        ctx.save_for_backward(z)
         ctx.beta, ctx.kernels = beta, kernels
-        return h
+        return kernels.get()["act"](z, beta, out_dtype)
 
     @staticmethod
     def backward(ctx, grad):
-        z, s = ctx.saved_tensors
-        return _Gate.apply(grad, z, s, ctx.beta, ctx.kernels), None, None
+        (z,) = ctx.saved_tensors
+        return _Gate.apply(grad, z, ctx.beta, ctx.kernels), None, None, None
 
 
 class FusedSoftplus(nn.Module):
-    """Softplus(beta) with derivatives from one saved sigmoid; `compile=True` fuses its kernels."""
+    """Softplus(beta) with its derivatives computed from the saved z; `compile=True` fuses its kernels."""
 
     def __init__(self, beta: float = 100.0, compile: bool = True) -> None:
         super().__init__()
         self.beta = float(beta)
         self.kernels = _COMPILED if compile else _EAGER
 
-    def forward(self, z: torch.Tensor) -> torch.Tensor:
+    def forward(self, z: torch.Tensor, out_dtype: torch.dtype | None = None) -> torch.Tensor:
+        """softplus(z) in `out_dtype` (default z's): the dtype the next layer reads, so a change of
+        precision between layers (fp32 input layer -> bf16 hidden -> fp32 output layer) happens inside
+        the fused kernel, forward and backward, instead of as separate cast passes."""
+        out_dtype = z.dtype if out_dtype is None else out_dtype
         if not (torch.is_grad_enabled() and z.requires_grad):
             # No derivative will be taken (up-sampling, validation, mesh export): the native kernel alone.
-            return nn.functional.softplus(z, self.beta)
-        # Under autocast z arrives in bf16 from the previous Linear; the kernels compute in fp32 and return
-        # z's dtype, so the next Linear reads it without a cast.
+            return nn.functional.softplus(z, self.beta).to(out_dtype)
+        # Under autocast z arrives in bf16 from the previous Linear; the kernels compute in fp32.
         with torch.autocast(z.device.type, enabled=False):
-            return _Softplus.apply(z, self.beta, self.kernels)
+            return _Softplus.apply(z, self.beta, self.kernels, out_dtype)
 
     def extra_repr(self) -> str:
         return f"beta={self.beta}, compiled={self.kernels.compiled}"
