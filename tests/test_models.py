@@ -69,3 +69,34 @@ def test_variance_floor_rises_on_schedule_and_keeps_learned_values_above_it():
     with torch.no_grad():
         var.log_s.fill_(0.6)  # exp(6) ~ 403 > floor
     assert abs(var().item() - float(torch.exp(torch.tensor(6.0)))) < 1e-2
+
+
+
+def test_split_sdf_gives_the_values_and_second_order_gradients_of_slicing(monkeypatch):
+    """`split_sdf` (one gradient tensor in backward) against the two slices it replaced: bit-identical SDF,
+    features, SDF gradient and parameter gradients of an eikonal + feature loss, for every geometry."""
+    from ncsdf.models import grid, hybrid
+    from ncsdf.models import geometry as geometry_module
+
+    def eikonal_outputs(model, x):
+        sdf, feature, grad = model.sdf_and_gradient(x, create_graph=True)
+        loss = ((grad.norm(dim=-1) - 1) ** 2).mean() + feature.square().mean() + sdf.abs().mean()
+        params = torch.autograd.grad(loss, list(model.parameters()), allow_unused=True)
+        return [sdf.detach(), feature.detach(), grad.detach()] + [p for p in params if p is not None]
+
+    torch.manual_seed(0)
+    models = [MLPGeometry(num_layers=3, hidden_dim=32, feature_dim=8, skip_layers=()),
+              grid.GridGeometry(min_resolution=4, max_resolution=16, feature_dim=8, hidden_dim=32),
+              hybrid.HybridGeometry(hidden_dim=32, smooth_dim=8, max_resolution=16, decoder_hidden_dim=16, feature_dim=8)]
+    x = torch.rand(512, 3) * 1.6 - 0.8
+    for model in models:
+        with torch.no_grad():
+            for p in model.parameters():
+                p.add_(0.05 * torch.randn_like(p))
+    split = [eikonal_outputs(model, x) for model in models]
+    for module in (geometry_module, grid, hybrid):
+        monkeypatch.setattr(module, "split_sdf", lambda out: (out[..., :1], out[..., 1:]))
+    sliced = [eikonal_outputs(model, x) for model in models]
+    for model, a, b in zip(models, split, sliced):
+        assert len(a) == len(b) > 3
+        assert all(torch.equal(u, v) for u, v in zip(a, b)), type(model).__name__

@@ -10,6 +10,13 @@ from ncsdf.models.encoding import FrequencyEncoding
 from ncsdf.models.mlp import SDFMLP
 
 
+def split_sdf(out: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """A network's output (..., 1 + F) -> (sdf (..., 1), features (..., F)). `split`, not two slices: its
+    backward writes one gradient tensor, where each slice's writes a full-size zero-padded one and adds them
+    (the same values: adding zeros is exact)."""
+    return out.split([1, out.shape[-1] - 1], dim=-1)
+
+
 class Geometry(nn.Module):
     """Interface of every geometry model: `forward(x) -> (sdf (..., 1), feature (..., feature_dim))`.
 
@@ -77,5 +84,4 @@ class MLPGeometry(Geometry):
         )
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        out = self.mlp(self.encoding(x))
-        return out[..., :1], out[..., 1:]
+        return split_sdf(self.mlp(self.encoding(x)))

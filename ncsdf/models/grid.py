@@ -12,7 +12,7 @@ import math
 
 import torch
 
-from ncsdf.models.geometry import Geometry
+from ncsdf.models.geometry import Geometry, split_sdf
 from ncsdf.models.mlp import SDFMLP
 from ncsdf.models.grid_encoding import MultiResGrid
 
@@ -94,8 +94,7 @@ class GridGeometry(Geometry):
         )
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        out = self.decoder(torch.cat([x, self.encoding(x)], dim=-1))
-        return out[..., :1], out[..., 1:]
+        return split_sdf(self.decoder(torch.cat([x, self.encoding(x)], dim=-1)))
 
     def sdf_and_gradient(self, x: torch.Tensor, create_graph: bool = True):
         if self.finite_difference is None:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import torch
 
-from ncsdf.models.geometry import Geometry, MLPGeometry
+from ncsdf.models.geometry import Geometry, MLPGeometry, split_sdf
 from ncsdf.models.grid_encoding import MultiResGrid
 from ncsdf.models.mlp import MLP
 from ncsdf.models.softplus import softplus_factory
@@ -75,8 +75,8 @@ class HybridGeometry(Geometry):
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         s_smooth, f_smooth, f_grid = self.branches(x)
-        out = self.decoder(torch.cat([s_smooth, f_smooth, f_grid], dim=-1))
-        return s_smooth + out[..., :1], out[..., 1:]
+        delta, feature = split_sdf(self.decoder(torch.cat([s_smooth, f_smooth, f_grid], dim=-1)))
+        return s_smooth + delta, feature
 
     def parameter_groups(self, lr: float) -> list[dict]:
         """Grids at `grid_lr_factor * lr`; MLP branch and decoder at lr."""
