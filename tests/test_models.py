@@ -75,8 +75,8 @@ def test_variance_floor_rises_on_schedule_and_keeps_learned_values_above_it():
 def test_split_sdf_gives_the_values_and_second_order_gradients_of_slicing(monkeypatch):
     """`split_sdf` (one gradient tensor in backward) against the two slices it replaced: bit-identical SDF,
     features, SDF gradient and parameter gradients of an eikonal + feature loss, for every geometry."""
-    from ncsdf.models import grid, hybrid
     from ncsdf.models import geometry as geometry_module
+    from ncsdf.models import grid, hybrid
 
     def eikonal_outputs(model, x):
         sdf, feature, grad = model.sdf_and_gradient(x, create_graph=True)
