@@ -4,6 +4,7 @@
     python benchmarks/step_profile.py geometry=mlp nc=off --steps 10
     python benchmarks/step_profile.py dataset=analytic/tiny     # any dataset
     python benchmarks/step_profile.py --run RUN_DIR [--keep-denormals] [--val-chunks 8192,2048]
+    python benchmarks/step_profile.py --ops 20 dataset=analytic/tiny schedule=paper geometry=mlp nc=off ...   # op table
 
 A bare loop over the configured system and pixel sampler (no Lightning, no validation), so the
 numbers are the model's own cost. Prints medians in ms per phase as JSON; stage 2 only with nc=on.
@@ -41,6 +42,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--val-chunks", type=str, default="",
                         help="also time one whole validation view at these chunk sizes, e.g. 8192,2048")
     parser.add_argument("--keep-denormals", action="store_true", help="do not flush subnormal floats (training flushes them)")
+    parser.add_argument("--ops", type=int, default=0,
+                        help="also profile one more step per stage and print its N ops (by input shapes) with the most "
+                             "self CPU time, with their call counts")
     args = parser.parse_intermixed_args(argv)
     L.seed_everything(0, verbose=False)
     flush_denormals(not args.keep_denormals)
@@ -78,6 +82,12 @@ def main(argv: list[str] | None = None) -> None:
         for _ in range(args.warmup):
             step()
         times = [step() for _ in range(args.steps)]
+        if args.ops:
+            with torch.profiler.profile(activities=[torch.profiler.ProfilerActivity.CPU], record_shapes=True) as prof:
+                step()
+            print(f"stage {stage}: one step, ops by self CPU time (the profiler slows the step)")
+            print(prof.key_averages(group_by_input_shape=True).table(sort_by="self_cpu_time_total", row_limit=args.ops,
+                                                                     max_name_column_width=28, max_shapes_column_width=60))
         med = [statistics.median(t) * 1000 for t in zip(*times)]
         print(json.dumps({"stage": stage, "render_ms": round(med[0]), "losses_ms": round(med[1]),
                           "backward_ms": round(med[2]), "adam_ms": round(med[3]), "total_ms": round(sum(med)),
