@@ -91,8 +91,8 @@ def test_fused_under_bf16_autocast_matches_native_under_bf16():
     s0, g0, p0 = eikonal_step(native, x)
     s1, g1, p1 = eikonal_step(fused, x)
     assert s1.dtype == torch.float32 and g1.dtype == torch.float32
-    # Both round the hidden activations to bf16 at different points (native: after its fp32 softplus, at the
-    # next Linear's cast; fused: at its output), so they agree within bf16's tolerance, not bit for bit.
+    # Both round to bf16, at different points (fused: its derivatives from z in fp32, its output in the next
+    # layer's dtype; native: bf16 arithmetic), so they agree within bf16's tolerance, not bit for bit.
     rel = lambda a, b: float((a - b).norm() / b.norm())
     assert rel(s1, s0) < 0.01 and rel(g1, g0) < 0.03 and rel(p1, p0) < 0.1
 
