@@ -27,6 +27,14 @@ def check_precision(hidden_precision: str) -> str:
     return hidden_precision
 
 
+def apply_layer(module: nn.Module, h: torch.Tensor, next_mixed: bool) -> torch.Tensor:
+    """module(h); a FusedSoftplus also writes the dtype the next layer reads (bf16 for a mixed hidden layer,
+    else at least fp32), so a change of precision happens inside its kernels instead of in a cast pass."""
+    if isinstance(module, FusedSoftplus):
+        return module(h, torch.bfloat16 if next_mixed else torch.promote_types(h.dtype, torch.float32))
+    return module(h)
+
+
 def hidden_autocast(x: torch.Tensor, enabled: bool):
     """bf16 autocast on x's device for a hidden layer, or (disabled) exact fp32 even inside an outer autocast."""
     return torch.autocast(x.device.type, dtype=torch.bfloat16, enabled=enabled)
@@ -59,10 +67,7 @@ class MLP(nn.Sequential):
             if i == last:
                 h = h.float()
             with hidden_autocast(h, enabled=first_mixed <= i < last):  # the output Linear stays fp32
-                if isinstance(module, FusedSoftplus):  # it writes the dtype the next Linear reads
-                    h = module(h, torch.bfloat16 if first_mixed <= i + 1 < last else torch.float32)
-                else:
-                    h = module(h)
+                h = apply_layer(module, h, next_mixed=first_mixed <= i + 1 < last)
         return h
 
 
@@ -136,8 +141,6 @@ class SDFMLP(nn.Module):
                 h = h.float()
             with hidden_autocast(h, enabled=mixed and 0 < i < last):  # input and output layers stay fp32
                 h = layer(h)
-                if i < last and mixed and fused:  # the activation writes the dtype the next layer reads
-                    h = self.activation(h, torch.bfloat16 if i + 1 < last else torch.float32)
-                elif i < last:
-                    h = self.activation(h)
+                if i < last:
+                    h = apply_layer(self.activation, h, next_mixed=mixed and i + 1 < last)
         return h
