@@ -70,7 +70,7 @@ def main(argv: list[str] | None = None) -> None:
         losses = system.compute_losses(out, batch)
         t2 = time.perf_counter()
         optimizer.zero_grad()
-        losses["total"].backward()
+        system.backward(losses["total"])  # training's own backward (Lightning calls the same hook)
         t3 = time.perf_counter()
         optimizer.step()
         return t1 - t0, t2 - t1, t3 - t2, time.perf_counter() - t3

@@ -53,6 +53,7 @@ system:
   cos_anneal_steps: ${schedule.cos_anneal_steps}
   val_chunk: ${schedule.val_chunk}
   fused_adam: false        # true: torch's fused Adam kernel, the same update up to float rounding (tests/test_optimizer.py)
+  backward_to_parameters: true   # backward only into the parameters, pruning the sample points' gradients: bit-identical, ~10% faster; false: plain loss.backward()
 
 callbacks:
   mesh_export:

@@ -80,6 +80,7 @@ class NeuSSystem(L.LightningModule):
         val_chunk: int = 4096,
         max_nonfinite: int = 20,
         fused_adam: bool = False,
+        backward_to_parameters: bool = True,
     ) -> None:
         super().__init__()
         if color_reduction not in COLOR_REDUCTIONS:
@@ -270,6 +271,16 @@ class NeuSSystem(L.LightningModule):
         """Adam over `parameter_groups`; `fused_adam`: torch's one-kernel update (CPU and CUDA), the same
         arithmetic as the default per-parameter loop up to float rounding, 2.5-3x faster per step here."""
         return torch.optim.Adam(self.parameter_groups(), lr=self.hparams.lr, fused=self.hparams.fused_adam or None)
+
+    def backward(self, loss: torch.Tensor, *args, **kwargs) -> None:
+        """Backpropagate `loss` into the trainable parameters. `backward_to_parameters` passes them as the
+        backward's inputs, so autograd prunes the paths that lead only to the sample points (a leaf of the SDF
+        gradient's graph: the trilinear weights' and encodings' derivatives w.r.t. x); the parameter
+        gradients are bit-identical to a plain `loss.backward()` (tests/test_backward.py), ~10% faster per step."""
+        if self.hparams.backward_to_parameters:
+            loss.backward(*args, inputs=[p for p in self.parameters() if p.requires_grad], **kwargs)
+        else:
+            loss.backward(*args, **kwargs)
 
     def configure_optimizers(self):
         optimizer = self.optimizer()
