@@ -1,0 +1,89 @@
+"""Two configs' training steps, alternated in one process: is B faster than A?
+
+    python benchmarks/step_ab.py "hidden_precision=fp32" "hidden_precision=bf16 softplus=fused"
+    python benchmarks/step_ab.py "system.fused_adam=false" "system.fused_adam=true" geometry=mlp nc=off --steps 16
+    python benchmarks/step_ab.py "" "system.backward_to_parameters=false" dataset=analytic/tiny schedule=paper
+
+This CPU's speed drifts by 10-20% between runs of a script, more than many of the levers measured, so two
+separate `step_profile.py` runs rarely resolve them. Here both systems are built in one process (B with A's
+weights where their parameters match), train on the same batch with the same jitter, and take turns step by
+step (A B, B A, ...), so drift hits both alike. Each step is render + losses + the system's backward + Adam.
+Prints the median ms of each (after `--warmup` turns), B / A and both last losses (equal when the switch
+leaves the values bit-identical: both train from the same weights on the same batch). Positional arguments after the two quoted override lists apply to both.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+from pathlib import Path
+
+import lightning as L
+import torch
+from hydra import compose, initialize_config_dir
+from hydra.utils import instantiate
+
+from ncsdf.systems.ncsdf import NCSDFSystem
+from ncsdf.utils.numerics import flush_denormals
+
+CONF = Path(__file__).resolve().parents[1] / "conf"
+
+
+def build(overrides: list[str], weights: dict | None, stage: int):
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        cfg = compose("config", overrides=overrides)
+    torch.manual_seed(0)
+    system = instantiate(cfg.system)
+    if weights is not None:
+        own = system.state_dict()
+        system.load_state_dict({k: v for k, v in weights.items() if k in own and own[k].shape == v.shape}, strict=False)
+    if isinstance(system, NCSDFSystem):
+        system.set_stage(stage)
+    return cfg, system, system.optimizer()
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("a", help="overrides of config A, space-separated, quoted")
+    parser.add_argument("b", help="overrides of config B")
+    parser.add_argument("common", nargs="*", help="overrides for both")
+    parser.add_argument("--steps", type=int, default=12, help="timed turns per config")
+    parser.add_argument("--warmup", type=int, default=2)
+    parser.add_argument("--stage", type=int, default=2, help="training stage with nc=on (2: f_n trained)")
+    args = parser.parse_intermixed_args(argv)
+    L.seed_everything(0, verbose=False)
+    flush_denormals(True)
+    a_over, b_over = args.a.split(), args.b.split()
+    cfg, system_a, opt_a = build(args.common + a_over, None, args.stage)
+    _, system_b, opt_b = build(args.common + b_over, system_a.state_dict(), args.stage)
+    dm = instantiate(cfg.dataset)
+    dm.setup("fit")
+    batch = dm.training_batch(cfg.schedule.max_steps // 2, cfg.schedule.max_steps)
+
+    def step(system, optimizer) -> tuple[float, float]:
+        torch.manual_seed(1)  # the same stratified jitter for both
+        start = time.perf_counter()
+        losses = system.compute_losses(system.render(batch["rays_o"], batch["rays_d"], training=True), batch)
+        optimizer.zero_grad(set_to_none=True)
+        system.backward(losses["total"])
+        optimizer.step()
+        return time.perf_counter() - start, float(losses["total"])
+
+    times: dict[str, list[float]] = {"a": [], "b": []}
+    loss = {}
+    for turn in range(args.warmup + args.steps):
+        order = [("a", system_a, opt_a), ("b", system_b, opt_b)]
+        for name, system, optimizer in order if turn % 2 == 0 else order[::-1]:
+            seconds, loss[name] = step(system, optimizer)
+            if turn >= args.warmup:
+                times[name].append(seconds)
+    med = {k: statistics.median(v) * 1000 for k, v in times.items()}
+    print(json.dumps({"a": a_over, "b": b_over, "common": args.common, "a_ms": round(med["a"]), "b_ms": round(med["b"]),
+                      "b_over_a": round(med["b"] / med["a"], 3), "a_loss_last": loss["a"], "b_loss_last": loss["b"],
+                      "steps": args.steps, "threads": torch.get_num_threads(), "torch": torch.__version__}))
+
+
+if __name__ == "__main__":
+    main()
