@@ -18,7 +18,6 @@ defaults:
 seed: 0
 hidden_precision: fp32   # fp32 (exact) | bf16: hidden layers of every MLP under bf16 autocast (AMX CPUs, GPUs)
 softplus: native         # native (nn.Softplus) | fused: own first/second derivatives, kernels fused by torch.compile (ncsdf/models/softplus.py)
-trilinear: autograd      # autograd | explicit: the grids' trilinear interpolation with hand-written first and second derivatives (ncsdf/models/trilinear.py)
 threads: auto            # torch threads per job: auto = cores / n_jobs under hydra/launcher=parallel, else all cores
 flush_denormals: true   # CPU: subnormal floats as zero (a trained model steps 1.2-1.4x faster); see ncsdf/utils/numerics.py
 ckpt_path: null          # resume from a checkpoint (e.g. <run>/checkpoints/last.ckpt)

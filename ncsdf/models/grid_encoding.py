@@ -16,10 +16,6 @@ import math
 import torch
 from torch import nn
 
-from ncsdf.models.trilinear import trilinear
-
-TRILINEAR = ("autograd", "explicit")
-
 _PRIMES = (1, 2654435761, 805459861)  # instant-NGP spatial hash primes (first one 1: coherent x)
 _CORNERS = torch.tensor([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], dtype=torch.long)
 
@@ -52,12 +48,8 @@ class MultiResGrid(nn.Module):
         log2_hashmap_size: int = 19,
         bound: float = 1.0,
         init_std: float = 1e-4,
-        trilinear: str = "autograd",
     ) -> None:
         super().__init__()
-        if trilinear not in TRILINEAR:
-            raise ValueError(f"trilinear must be one of {TRILINEAR}, got {trilinear!r}")
-        self.trilinear = trilinear
         self.num_levels = num_levels
         self.features_per_level = features_per_level
         self.bound = bound
@@ -104,18 +96,14 @@ class MultiResGrid(nn.Module):
             dense = torch.where(self._hashed[:, None], h, dense)
         return dense + self._offset[:, None]
 
-    def cell_positions(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """x (N, 3) -> the position inside each level's cell, frac in [0, 1]^3 (N, L, 3), which carries the
-        gradient w.r.t. x, and the table rows of the cell's 8 corners (N, L, 8)."""
+    def cells(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """x (N, 3) -> per-axis linear weights [1 - frac, frac] (N, L, 3, 2), which carry the gradient
+        w.r.t. x, and the table rows of each level's 8 cell corners (N, L, 8)."""
         u = ((x / self.bound).clamp(-1.0, 1.0) + 1.0) * 0.5  # [0, 1]
         pos = u[:, None, :] * self._res[:, None]  # (N, L, 3) in cell units
         base = torch.minimum(pos.detach().floor(), self._res[:, None] - 1.0)
-        return pos - base, self.corner_index(base.long())
-
-    def cells(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """x (N, 3) -> per-axis linear weights [1 - frac, frac] (N, L, 3, 2) and the corner rows (N, L, 8)."""
-        frac, rows = self.cell_positions(x)
-        return torch.stack([1.0 - frac, frac], dim=-1), rows
+        frac = pos - base
+        return torch.stack([1.0 - frac, frac], dim=-1), self.corner_index(base.long())
 
     def corner_values(self, rows: torch.Tensor) -> torch.Tensor:
         """Table rows (N, L, 8) -> their features (N * L, 8, C)."""
@@ -124,11 +112,7 @@ class MultiResGrid(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         shape = x.shape[:-1]
-        if self.trilinear == "explicit":  # hand-written first and second derivatives (ncsdf/models/trilinear.py)
-            frac, rows = self.cell_positions(x.reshape(-1, 3))
-            feat = trilinear(frac.reshape(-1, 3), self.corner_values(rows))
-        else:
-            wa, rows = self.cells(x.reshape(-1, 3))
-            w = corner_weights(wa)  # (N, L, 8)
-            feat = torch.bmm(w.reshape(-1, 1, 8), self.corner_values(rows))  # weighted corner sum; bmm beats mul+sum on CPU
+        wa, rows = self.cells(x.reshape(-1, 3))
+        w = corner_weights(wa)  # (N, L, 8)
+        feat = torch.bmm(w.reshape(-1, 1, 8), self.corner_values(rows))  # weighted corner sum; bmm beats mul+sum on CPU
         return feat.reshape(*shape, self.out_dim)
