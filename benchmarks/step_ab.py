@@ -4,10 +4,12 @@
     python benchmarks/step_ab.py "system.fused_adam=false" "system.fused_adam=true" geometry=mlp nc=off --steps 16
     python benchmarks/step_ab.py "" "system.backward_to_parameters=false" dataset=analytic/tiny schedule=paper
 
-This CPU's speed drifts by 10-20% between runs of a script, more than many of the levers measured, so two
+This CPU's speed drifts between runs of a script (10-20% within minutes, up to 2x within an hour), more than
+many of the levers measured, so two
 separate `step_profile.py` runs rarely resolve them. Here both systems are built in one process (B with A's
-weights where their parameters match), train on the same batch with the same jitter, and take turns step by
-step (A B, B A, ...), so drift hits both alike. Each step is render + losses + the system's backward + Adam.
+weights where their parameters match), train on the same batch with the same jitter (one fixed batch, or
+with `--fresh-batches` a new one each turn, as training draws them), and take turns step by step (A B, B A,
+...), so drift hits both alike. Each step is render + losses + the system's backward + Adam.
 Prints the median ms of each (after `--warmup` turns), B / A and both last losses (equal when the switch
 leaves the values bit-identical: both train from the same weights on the same batch). Positional arguments after the two quoted override lists apply to both.
 """
@@ -52,6 +54,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--steps", type=int, default=12, help="timed turns per config")
     parser.add_argument("--warmup", type=int, default=2)
     parser.add_argument("--stage", type=int, default=2, help="training stage with nc=on (2: f_n trained)")
+    parser.add_argument("--fresh-batches", action="store_true",
+                        help="draw a new batch every turn (both configs get the same one), as training does")
     args = parser.parse_intermixed_args(argv)
     L.seed_everything(0, verbose=False)
     flush_denormals(True)
@@ -60,7 +64,8 @@ def main(argv: list[str] | None = None) -> None:
     _, system_b, opt_b = build(args.common + b_over, system_a.state_dict(), args.stage)
     dm = instantiate(cfg.dataset)
     dm.setup("fit")
-    batch = dm.training_batch(cfg.schedule.max_steps // 2, cfg.schedule.max_steps)
+    total = cfg.schedule.max_steps
+    batch = dm.training_batch(total // 2, total)
 
     def step(system, optimizer) -> tuple[float, float]:
         torch.manual_seed(1)  # the same stratified jitter for both
@@ -74,6 +79,8 @@ def main(argv: list[str] | None = None) -> None:
     times: dict[str, list[float]] = {"a": [], "b": []}
     loss = {}
     for turn in range(args.warmup + args.steps):
+        if args.fresh_batches:
+            batch = dm.training_batch(total // 2 + turn, total)
         order = [("a", system_a, opt_a), ("b", system_b, opt_b)]
         for name, system, optimizer in order if turn % 2 == 0 else order[::-1]:
             seconds, loss[name] = step(system, optimizer)
@@ -82,7 +89,7 @@ def main(argv: list[str] | None = None) -> None:
     med = {k: statistics.median(v) * 1000 for k, v in times.items()}
     print(json.dumps({"a": a_over, "b": b_over, "common": args.common, "a_ms": round(med["a"]), "b_ms": round(med["b"]),
                       "b_over_a": round(med["b"] / med["a"], 3), "a_loss_last": loss["a"], "b_loss_last": loss["b"],
-                      "steps": args.steps, "threads": torch.get_num_threads(), "torch": torch.__version__}))
+                      "steps": args.steps, "fresh_batches": args.fresh_batches, "threads": torch.get_num_threads(), "torch": torch.__version__}))
 
 
 if __name__ == "__main__":

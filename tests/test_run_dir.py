@@ -120,9 +120,9 @@ def test_step_ab_benchmark_alternates_two_configs(capsys):
     """A bit-identical switch (the backward's pruning) leaves both systems' losses equal after training turns;
     a switch that changes the values (bf16 hidden layers) does not."""
     common = ["dataset=analytic/tiny", "size=tiny", "schedule=smoke", "--steps", "2", "--warmup", "1"]
-    load_benchmark("step_ab").main(["system.backward_to_parameters=false", ""] + common)
+    load_benchmark("step_ab").main(["system.backward_to_parameters=false", "", "--fresh-batches"] + common)
     load_benchmark("step_ab").main(["", "hidden_precision=bf16"] + common)
     same, changed = json_lines(capsys.readouterr().out)
-    assert same["a_ms"] > 0 and same["b_ms"] > 0 and same["b"] == []
+    assert same["a_ms"] > 0 and same["b_ms"] > 0 and same["b"] == [] and same["fresh_batches"]
     assert same["a_loss_last"] == same["b_loss_last"]
     assert changed["a_loss_last"] != changed["b_loss_last"]
