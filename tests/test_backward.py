@@ -31,7 +31,7 @@ def record_sample_leaves(geometry: torch.nn.Module) -> list[torch.Tensor]:
     return leaves
 
 
-def one_backward(system: NeuSSystem, batch: dict) -> list[torch.Tensor]:
+def one_backward(system: NeuSSystem, batch: dict) -> dict[str, torch.Tensor]:
     torch.manual_seed(1)  # the same stratified jitter for both systems
     losses = system.compute_losses(system.render(batch["rays_o"], batch["rays_d"], training=True), batch)
     system.backward(losses["total"])
