@@ -126,3 +126,9 @@ def test_step_ab_benchmark_alternates_two_configs(capsys):
     assert same["a_ms"] > 0 and same["b_ms"] > 0 and same["b"] == [] and same["fresh_batches"]
     assert same["a_loss_last"] == same["b_loss_last"]
     assert changed["a_loss_last"] != changed["b_loss_last"]
+
+
+def test_memory_growth_benchmark_reports_each_interval():
+    rows = load_benchmark("memory_growth").main(TINY_OVERRIDES + ["--steps", "2", "--every", "1"])
+    assert [r["step"] for r in rows] == [0, 1, 2]
+    assert all(r["resident_mb"] > 50 for r in rows)  # a torch process holds well over 50 MiB
