@@ -34,16 +34,21 @@ CONF = Path(__file__).resolve().parents[1] / "conf"
 
 
 def build(overrides: list[str], weights: dict | None, stage: int):
+    """(config, system, optimizer); with `weights`, the system takes every tensor of them that it has in the
+    same shape, and the count of those is returned too (all of them for a switch that keeps the architecture)."""
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         cfg = compose("config", overrides=overrides)
     torch.manual_seed(0)
     system = instantiate(cfg.system)
+    shared = 0
     if weights is not None:
         own = system.state_dict()
-        system.load_state_dict({k: v for k, v in weights.items() if k in own and own[k].shape == v.shape}, strict=False)
+        matching = {k: v for k, v in weights.items() if k in own and own[k].shape == v.shape}
+        system.load_state_dict(matching, strict=False)
+        shared = len(matching)
     if isinstance(system, NCSDFSystem):
         system.set_stage(stage)
-    return cfg, system, system.optimizer()
+    return cfg, system, system.optimizer(), shared
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -60,8 +65,11 @@ def main(argv: list[str] | None = None) -> None:
     L.seed_everything(0, verbose=False)
     flush_denormals(True)
     a_over, b_over = args.a.split(), args.b.split()
-    cfg, system_a, opt_a = build(args.common + a_over, None, args.stage)
-    _, system_b, opt_b = build(args.common + b_over, system_a.state_dict(), args.stage)
+    cfg, system_a, opt_a, _ = build(args.common + a_over, None, args.stage)
+    cfg_b, system_b, opt_b, shared = build(args.common + b_over, system_a.state_dict(), args.stage)
+    if cfg_b.dataset != cfg.dataset or cfg_b.schedule != cfg.schedule:
+        raise SystemExit("step_ab.py: A and B must train on the same data and schedule; put dataset= and schedule "
+                         "overrides in the common list, after the two quoted ones")
     dm = instantiate(cfg.dataset)
     dm.setup("fit")
     total = cfg.schedule.max_steps
@@ -89,6 +97,7 @@ def main(argv: list[str] | None = None) -> None:
     med = {k: statistics.median(v) * 1000 for k, v in times.items()}
     print(json.dumps({"a": a_over, "b": b_over, "common": args.common, "a_ms": round(med["a"]), "b_ms": round(med["b"]),
                       "b_over_a": round(med["b"] / med["a"], 3), "a_loss_last": loss["a"], "b_loss_last": loss["b"],
+                      "weights_shared": f"{shared}/{len(system_a.state_dict())}",
                       "steps": args.steps, "fresh_batches": args.fresh_batches, "threads": torch.get_num_threads(), "torch": torch.__version__}))
 
 

@@ -125,6 +125,10 @@ def test_step_ab_benchmark_alternates_two_configs(capsys):
     same, changed = json_lines(capsys.readouterr().out)
     assert same["a_ms"] > 0 and same["b_ms"] > 0 and same["b"] == [] and same["fresh_batches"]
     assert same["a_loss_last"] == same["b_loss_last"]
+    shared, total = map(int, same["weights_shared"].split("/"))
+    assert shared == total > 0  # B started from all of A's weights
+    with pytest.raises(SystemExit, match="same data and schedule"):
+        load_benchmark("step_ab").main(["", "schedule.rays_per_batch=64"] + common)
     assert changed["a_loss_last"] != changed["b_loss_last"]
 
 
