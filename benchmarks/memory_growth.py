@@ -20,7 +20,7 @@ from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 
 from ncsdf.systems.ncsdf import NCSDFSystem
-from ncsdf.utils.numerics import flush_denormals
+from ncsdf.train import apply_process_settings
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
@@ -38,9 +38,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
     parser.add_argument("--every", type=int, default=20)
     args = parser.parse_intermixed_args(argv)
     L.seed_everything(0, verbose=False)
-    flush_denormals(True)
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         cfg = compose("config", overrides=args.overrides)
+    apply_process_settings(cfg)  # as training does
     dm = instantiate(cfg.dataset)
     dm.setup("fit")
     system = instantiate(cfg.system)

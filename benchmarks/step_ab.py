@@ -28,7 +28,7 @@ from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 
 from ncsdf.systems.ncsdf import NCSDFSystem
-from ncsdf.utils.numerics import flush_denormals
+from ncsdf.train import apply_process_settings
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
@@ -63,13 +63,17 @@ def main(argv: list[str] | None = None) -> None:
                         help="draw a new batch every turn (both configs get the same one), as training does")
     args = parser.parse_intermixed_args(argv)
     L.seed_everything(0, verbose=False)
-    flush_denormals(True)
     a_over, b_over = args.a.split(), args.b.split()
     cfg, system_a, opt_a, _ = build(args.common + a_over, None, args.stage)
     cfg_b, system_b, opt_b, shared = build(args.common + b_over, system_a.state_dict(), args.stage)
     if cfg_b.dataset != cfg.dataset or cfg_b.schedule != cfg.schedule:
         raise SystemExit("step_ab.py: A and B must train on the same data and schedule; put dataset= and schedule "
                          "overrides in the common list, after the two quoted ones")
+    process_keys = ("flush_denormals", "keep_freed_memory", "threads")
+    if any(cfg_b.get(k) != cfg.get(k) for k in process_keys):
+        raise SystemExit(f"step_ab.py: {', '.join(process_keys)} are settings of the whole process and cannot "
+                         "alternate within one; compare them with two runs of benchmarks/train_speed.py")
+    apply_process_settings(cfg)
     dm = instantiate(cfg.dataset)
     dm.setup("fit")
     total = cfg.schedule.max_steps

@@ -28,6 +28,7 @@ from hydra.utils import instantiate
 
 from ncsdf.run_dir import load_run
 from ncsdf.systems.ncsdf import NCSDFSystem
+from ncsdf.train import apply_process_settings
 from ncsdf.utils.numerics import flush_denormals
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
@@ -58,6 +59,8 @@ def main(argv: list[str] | None = None) -> None:
         dm = instantiate(cfg.dataset)
         dm.setup("fit")
         system = instantiate(cfg.system)
+    apply_process_settings(cfg)  # as training does (freed memory kept, threads); subnormals as --keep-denormals says:
+    flush_denormals(not args.keep_denormals)
     optimizer = system.optimizer()  # training's own Adam (groups, lr, fused or not)
     total_steps = cfg.schedule.max_steps
     step_for_sampler = total_steps // 2

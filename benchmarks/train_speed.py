@@ -24,7 +24,7 @@ import torch
 from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 
-from ncsdf.utils.numerics import flush_denormals
+from ncsdf.train import apply_process_settings
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
@@ -63,7 +63,7 @@ def time_config(overrides: list[str], steps: int, warmup: int) -> dict:
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         cfg = compose("config", overrides=overrides)
     L.seed_everything(0, verbose=False)
-    flush_denormals(bool(cfg.flush_denormals))  # as training does
+    apply_process_settings(cfg)  # as training does: subnormal flushing, freed memory kept (lasts for the process)
     total = steps + warmup
     dm = instantiate(cfg.dataset)
     system = instantiate(cfg.system)

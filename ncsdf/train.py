@@ -19,6 +19,7 @@ from ncsdf.data.scene import SceneError
 from ncsdf.distributed import process_rank
 from ncsdf.loggers import finish_wandb_runs
 from ncsdf.systems.neus import IncompatibleConfigError, NonFiniteLossError
+from ncsdf.utils.memory import keep_freed_memory
 from ncsdf.utils.numerics import flush_denormals
 
 log = logging.getLogger(__name__)
@@ -49,6 +50,17 @@ def job_threads(setting: int | str | None) -> int | None:
     n_jobs = int(launcher.get("n_jobs") or 1)
     n_jobs = cores if n_jobs <= 0 else n_jobs
     return max(1, cores // n_jobs)
+
+
+def apply_process_settings(cfg: DictConfig) -> None:
+    """The process-wide settings a run asks for: subnormal flushing, freed memory kept for reuse, torch threads."""
+    flush_denormals(bool(cfg.get("flush_denormals", True)))
+    if cfg.get("keep_freed_memory", True) and keep_freed_memory():
+        log.debug("malloc keeps freed memory for reuse")
+    threads = job_threads(cfg.get("threads"))
+    if threads is not None:
+        torch.set_num_threads(threads)
+        log.info("torch threads: %d", threads)
 
 
 def build_loggers(cfg: DictConfig, run_dir: Path) -> list:
@@ -109,11 +121,7 @@ def run(cfg: DictConfig) -> float | None:
             run_dir.mkdir(parents=True, exist_ok=True)
             (run_dir / rd.CONFIG).write_text(OmegaConf.to_yaml(cfg, resolve=True))
         L.seed_everything(cfg.seed, workers=True)
-        flush_denormals(bool(cfg.get("flush_denormals", True)))
-        threads = job_threads(cfg.get("threads"))
-        if threads is not None:
-            torch.set_num_threads(threads)
-            log.info("torch threads: %d", threads)
+        apply_process_settings(cfg)
         finish_wandb_runs()  # never log into a run left open by an earlier job of this process
         trainer, system, datamodule = build(cfg, run_dir)
         trainer.fit(system, datamodule=datamodule, ckpt_path=cfg.ckpt_path)
