@@ -94,3 +94,52 @@ def test_fp32_path_is_exactly_the_plain_sequential():
     mlp = MLP(5, 16, 3, 2)
     x = torch.randn(100, 5)
     assert torch.equal(mlp(x), torch.nn.Sequential(*list(mlp))(x))
+
+
+def linear_row_counts(module: torch.nn.Module) -> list[int]:
+    """Records the row count of every Linear input of `module` (returned list, filled as it runs)."""
+    seen: list[int] = []
+    for m in module.modules():
+        if isinstance(m, torch.nn.Linear):
+            m.register_forward_pre_hook(lambda _, args: seen.append(args[0].reshape(-1, args[0].shape[-1]).shape[0]))
+    return seen
+
+
+@pytest.mark.parametrize("name", ["compensation_mlp", "sdf_mlp"])
+def test_bf16_row_counts_are_bucketed_without_changing_values_or_gradients(name, monkeypatch):
+    """Under bf16 the MLPs pad their rows to a multiple of ROW_BUCKET (oneDNN keeps a kernel per shape, so a
+    new row count each step grew memory): the layers see only bucketed counts, and the values, SDF gradients
+    and parameter gradients equal those of the unpadded evaluation (ROW_BUCKET = 1)."""
+    from ncsdf.models import mlp as mlp_module
+
+    torch.manual_seed(0)
+    if name == "compensation_mlp":
+        model = MLP(30, 64, 4, 3, hidden_precision="bf16")
+    else:
+        model = MLPGeometry(num_layers=4, hidden_dim=64, feature_dim=16, skip_layers=(2,), hidden_precision="bf16")
+    with torch.no_grad():
+        for p in model.parameters():
+            p.add_(0.05 * torch.randn_like(p))
+
+    def evaluate(x):
+        if name == "compensation_mlp":
+            out = model(x)
+            params = torch.autograd.grad(out.square().sum(), list(model.parameters()))
+            return [out.detach()] + list(params)
+        sdf, feature, grad = model.sdf_and_gradient(x, create_graph=True)
+        loss = sdf.abs().sum() + ((grad.norm(dim=-1) - 1) ** 2).sum() + feature.square().sum()
+        return [sdf.detach(), grad.detach()] + list(torch.autograd.grad(loss, list(model.parameters())))
+
+    for rows in (1000, 1500, 2049):
+        x = torch.rand(rows, 30 if name == "compensation_mlp" else 3) * 1.6 - 0.8
+        seen = linear_row_counts(model)
+        bucketed = evaluate(x)
+        assert seen and all(n % mlp_module.ROW_BUCKET == 0 for n in seen), seen
+        for m in model.modules():
+            m._forward_pre_hooks.clear()
+        monkeypatch.setattr(mlp_module, "ROW_BUCKET", 1)
+        plain = evaluate(x)
+        monkeypatch.undo()
+        assert bucketed[0].shape == plain[0].shape and bucketed[0].shape[0] == rows
+        for a, b in zip(bucketed, plain):
+            torch.testing.assert_close(a, b, rtol=1e-3, atol=1e-5)

@@ -40,6 +40,32 @@ def hidden_autocast(x: torch.Tensor, enabled: bool):
     return torch.autocast(x.device.type, dtype=torch.bfloat16, enabled=enabled)
 
 
+ROW_BUCKET = 1024  # bf16 MLPs on CPU see row counts rounded up to a multiple of this (see `bucket_rows`)
+
+
+def bucket_rows(x: torch.Tensor) -> tuple[torch.Tensor, int]:
+    """(x as a matrix with its rows zero-padded up to a multiple of ROW_BUCKET, x's row count); CPU only.
+
+    Under bf16, oneDNN builds and keeps a kernel per matrix shape (up to 1024 of them, each with its own
+    buffers), so an MLP fed a new row count every step (f_n on the samples with weight) grew the process by
+    ~15 MiB a step (docs/results.md). Padded rows are independent of the real ones (each row is its own MLP
+    evaluation) and are cut off again by `unbucket_rows`, so they change no value or gradient.
+    """
+    rows = x.shape[:-1].numel()
+    h = x.reshape(rows, x.shape[-1])
+    padded = -(-rows // ROW_BUCKET) * ROW_BUCKET
+    if x.device.type == "cpu" and padded != rows:
+        h = nn.functional.pad(h, (0, 0, 0, padded - rows))
+    return h, rows
+
+
+def unbucket_rows(h: torch.Tensor, rows: int, like: torch.Tensor) -> torch.Tensor:
+    """`bucket_rows`'s inverse: the first `rows` rows of h, in the leading shape of `like`."""
+    if h.shape[0] != rows:  # (a slice of all rows would still copy the whole gradient in backward)
+        h = h[:rows]
+    return h.reshape(*like.shape[:-1], h.shape[-1])
+
+
 class MLP(nn.Sequential):
     """A plain MLP: `num_layers` hidden layers of `hidden_dim`, each followed by `activation()`."""
 
@@ -62,13 +88,13 @@ class MLP(nn.Sequential):
         modules = list(self)
         last = len(modules) - 1
         first_mixed = 1 if self.exact_input else 0
-        h = x
+        h, rows = bucket_rows(x)
         for i, module in enumerate(modules):
             if i == last:
                 h = h.float()
             with hidden_autocast(h, enabled=first_mixed <= i < last):  # the output Linear stays fp32
                 h = apply_layer(module, h, next_mixed=first_mixed <= i + 1 < last)
-        return h
+        return unbucket_rows(h, rows, x)
 
 
 class SDFMLP(nn.Module):
@@ -127,6 +153,12 @@ class SDFMLP(nn.Module):
                 layer.weight[:, -(in_dim - n_id):] = 0.0  # skip-concatenated frequencies start silent
 
     def forward(self, encoded: torch.Tensor) -> torch.Tensor:
+        if self.hidden_precision == "bf16":  # row counts bucketed (mesh extraction's blocks vary)
+            padded, rows = bucket_rows(encoded)
+            return unbucket_rows(self._layers(padded), rows, encoded)
+        return self._layers(encoded)
+
+    def _layers(self, encoded: torch.Tensor) -> torch.Tensor:
         h = encoded
         last = len(self.layers) - 1
         mixed = self.hidden_precision == "bf16"
