@@ -31,26 +31,31 @@ PAGE_FAULTS = """
     import torch
     from ncsdf.utils.memory import keep_freed_memory
 
-    def faults_of_a_new_block() -> int:
+    def faults_of_a_new_block(floats: int) -> int:
         before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-        block = torch.ones(2**25)  # 128 MiB, written in full
+        block = torch.ones(floats)  # written in full
         del block
         return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before
 
-    faults_of_a_new_block()
-    default = faults_of_a_new_block()
+    big, smaller = 2**25, 2**25 - 2**21  # 128 MiB, 120 MiB
+    faults_of_a_new_block(big)
+    default = faults_of_a_new_block(smaller)
     applied = keep_freed_memory() if sys.argv[1] == "keep" else None
-    faults_of_a_new_block()  # the first block after the switch grows the heap
-    print(json.dumps({"applied": applied, "default": default, "after": faults_of_a_new_block()}))
+    faults_of_a_new_block(big)  # the first block after the switch grows the heap
+    # A smaller block fits in the freed one wherever it lies in the heap. (The same size may not: torch's 64-byte
+    # aligned allocation asks malloc for a little more than the block, which a freed block of that size
+    # cannot give when live objects keep it from merging with the heap's free top; training's many sizes
+    # and frees coalesce into larger free regions.)
+    print(json.dumps({"applied": applied, "default": default, "after": faults_of_a_new_block(smaller)}))
 """
 
 
 @needs_glibc
 def test_a_freed_large_block_is_reused_without_page_faults():
-    pages = 2**27 // 4096
+    pages = (2**25 - 2**21) * 4 // 4096  # of the 120 MiB block
     kept = run_script(PAGE_FAULTS, "keep")
     assert kept["applied"] is True
-    assert kept["default"] > 0.9 * pages, "glibc's default maps a 128 MiB block afresh each time"
+    assert kept["default"] > 0.9 * pages, "glibc's default maps a large block afresh each time"
     assert kept["after"] < 0.02 * pages, kept
     plain = run_script(PAGE_FAULTS, "plain")
     assert plain["after"] > 0.9 * pages, "without the switch every new block faults its pages in again"
