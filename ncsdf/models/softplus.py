@@ -37,9 +37,9 @@ def _wide(t: torch.Tensor) -> torch.Tensor:
 
 
 def _softplus(z: torch.Tensor, beta: float, out_dtype: torch.dtype) -> torch.Tensor:
-    """softplus_beta(z) in out_dtype, computed in at least fp32."""
-    bz = _wide(z) * beta
-    return (torch.where(bz > THRESHOLD, bz, torch.log1p(torch.exp(torch.clamp(bz, max=THRESHOLD)))) / beta).to(out_dtype)
+    """softplus_beta(z) in out_dtype, computed in at least fp32. torch.compile's own lowering of softplus: its kernel
+    made the whole bf16 step 8-17% faster than this formula spelt out (where / log1p / exp), docs/results.md."""
+    return nn.functional.softplus(_wide(z), beta, THRESHOLD).to(out_dtype)
 
 
 def _gate(grad: torch.Tensor, z: torch.Tensor, beta: float) -> torch.Tensor:
