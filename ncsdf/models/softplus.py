@@ -37,8 +37,8 @@ def _wide(t: torch.Tensor) -> torch.Tensor:
 
 
 def _softplus(z: torch.Tensor, beta: float, out_dtype: torch.dtype) -> torch.Tensor:
-    """softplus_beta(z) in out_dtype, computed in at least fp32. torch.compile's own lowering of softplus: its kernel
-    made the whole bf16 step 8-17% faster than this formula spelt out (where / log1p / exp), docs/results.md."""
+    """softplus_beta(z) in out_dtype, computed in at least fp32. torch's softplus, whose compiled loop is cheaper
+    than the formula spelt out (where / log1p / exp): docs/results.md, "The value kernel as torch's own softplus"."""
     return nn.functional.softplus(_wide(z), beta, THRESHOLD).to(out_dtype)
 
 
