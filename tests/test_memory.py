@@ -21,7 +21,7 @@ needs_glibc = pytest.mark.skipif(platform.system() != "Linux" or platform.libc_v
 
 def run_script(source: str, *args: str) -> dict:
     """Run `source` in a fresh Python process (glibc's default malloc settings) and parse its last stdout line."""
-    done = subprocess.run([sys.executable, "-c", textwrap.dedent(source), *args], capture_output=True, text=True, timeout=300)
+    done = subprocess.run([sys.executable, "-c", textwrap.dedent(source), *args], capture_output=True, text=True, timeout=300, check=False)
     assert done.returncode == 0, done.stderr[-3000:]
     return json.loads(done.stdout.strip().splitlines()[-1])
 
