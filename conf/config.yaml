@@ -20,7 +20,7 @@ hidden_precision: fp32   # fp32 (exact) | bf16: hidden layers of every MLP under
 softplus: native         # native (nn.Softplus) | fused: own first/second derivatives, kernels fused by torch.compile (ncsdf/models/softplus.py)
 threads: auto            # torch threads per job: auto = cores / n_jobs under hydra/launcher=parallel, else all cores
 flush_denormals: true   # CPU: subnormal floats as zero (a trained model steps 1.2-1.4x faster); see ncsdf/utils/numerics.py
-keep_freed_memory: true # CPU (glibc): malloc keeps freed memory for reuse, no page faults on large tensors (the paper-size step ~1.5x faster, values bit-identical); see ncsdf/utils/memory.py
+keep_freed_memory: true # CPU (glibc): malloc keeps freed memory for reuse, no page faults on large tensors (the paper-size fp32 step ~2x faster, values bit-identical); see ncsdf/utils/memory.py
 ckpt_path: null          # resume from a checkpoint (e.g. <run>/checkpoints/last.ckpt)
 output_root: outputs
 run_dir: ${output_root}/manual   # used only outside a Hydra app (tests, notebooks)

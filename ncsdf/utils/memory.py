@@ -20,8 +20,8 @@ def keep_freed_memory() -> bool:
 
     glibc serves every allocation above 32 MiB with its own mmap and unmaps it when freed (a 65536 x 256 fp32
     activation of the paper-size batch is 64 MiB), so each training step the kernel zero-fills those pages again,
-    one page fault per 4 KiB: memory-bound ops (copies, activations, their backward) ran 3-4x slower than on
-    reused memory, and the paper-size step ~1.5x slower (docs/results.md, "Freed memory kept for reuse").
+    one page fault per 4 KiB, which every new output of a copy, an activation or its backward paid: the paper-size
+    fp32 step ran ~2x slower, bf16 1.1-1.3x (docs/results.md, "Freed memory kept for reuse").
     With mmap off (`M_MMAP_MAX` = 0) large blocks come from the heap, and with the largest trim threshold the
     heap keeps what is freed. Values are untouched (bit-identical training, tests/test_memory.py); the resident
     size stays at its high-water mark. It lasts for the process (glibc's dynamic thresholds cannot be restored).
