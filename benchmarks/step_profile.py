@@ -48,7 +48,6 @@ def main(argv: list[str] | None = None) -> None:
                              "self CPU time, with their call counts")
     args = parser.parse_intermixed_args(argv)
     L.seed_everything(0, verbose=False)
-    flush_denormals(not args.keep_denormals)
     if args.run is not None:
         loaded = load_run(args.run)
         cfg, system, dm = loaded.config, loaded.system, loaded.datamodule

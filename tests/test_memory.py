@@ -12,11 +12,10 @@ import textwrap
 import pytest
 
 from ncsdf import train
-from ncsdf.utils.memory import keep_freed_memory
+from ncsdf.utils.memory import has_glibc_malloc, keep_freed_memory
 from tests.conftest import CONF_DIR
 
-needs_glibc = pytest.mark.skipif(platform.system() != "Linux" or platform.libc_ver()[0] != "glibc",
-                                 reason="keep_freed_memory acts on glibc's malloc only")
+needs_glibc = pytest.mark.skipif(not has_glibc_malloc(), reason="keep_freed_memory acts on glibc's malloc only")
 
 
 def run_script(source: str, *args: str) -> dict:

@@ -96,13 +96,12 @@ def test_fp32_path_is_exactly_the_plain_sequential():
     assert torch.equal(mlp(x), torch.nn.Sequential(*list(mlp))(x))
 
 
-def linear_row_counts(module: torch.nn.Module) -> list[int]:
-    """Records the row count of every Linear input of `module` (returned list, filled as it runs)."""
+def linear_row_counts(module: torch.nn.Module) -> tuple[list[int], list]:
+    """Records the row count of every Linear input of `module`: (the list, filled as it runs; the hooks' handles)."""
     seen: list[int] = []
-    for m in module.modules():
-        if isinstance(m, torch.nn.Linear):
-            m.register_forward_pre_hook(lambda _, args: seen.append(args[0].reshape(-1, args[0].shape[-1]).shape[0]))
-    return seen
+    handles = [m.register_forward_pre_hook(lambda _, args: seen.append(args[0].reshape(-1, args[0].shape[-1]).shape[0]))
+               for m in module.modules() if isinstance(m, torch.nn.Linear)]
+    return seen, handles
 
 
 @pytest.mark.parametrize("name", ["compensation_mlp", "sdf_mlp"])
@@ -132,11 +131,11 @@ def test_bf16_row_counts_are_bucketed_without_changing_values_or_gradients(name,
 
     for rows in (1000, 1500, 2049):
         x = torch.rand(rows, 30 if name == "compensation_mlp" else 3) * 1.6 - 0.8
-        seen = linear_row_counts(model)
+        seen, handles = linear_row_counts(model)
         bucketed = evaluate(x)
         assert seen and all(n % mlp_module.ROW_BUCKET == 0 for n in seen), seen
-        for m in model.modules():
-            m._forward_pre_hooks.clear()
+        for handle in handles:
+            handle.remove()
         monkeypatch.setattr(mlp_module, "ROW_BUCKET", 1)
         plain = evaluate(x)
         monkeypatch.undo()

@@ -14,6 +14,11 @@ M_MMAP_MAX = -4
 _LARGEST_INT = 2**31 - 1
 
 
+def has_glibc_malloc() -> bool:
+    """Whether this process's malloc is glibc's (Linux with glibc), the one `keep_freed_memory` configures."""
+    return platform.system() == "Linux" and platform.libc_ver()[0] == "glibc"
+
+
 def keep_freed_memory() -> bool:
     """Make glibc's malloc keep freed memory in the process for the next allocation instead of returning it to
     the OS; returns whether it applied (Linux with glibc; elsewhere nothing changes).
@@ -26,7 +31,7 @@ def keep_freed_memory() -> bool:
     heap keeps what is freed. Values are untouched (bit-identical training, tests/test_memory.py); the resident
     size stays at its high-water mark. It lasts for the process (glibc's dynamic thresholds cannot be restored).
     """
-    if platform.system() != "Linux" or platform.libc_ver()[0] != "glibc":
+    if not has_glibc_malloc():
         log.debug("keep_freed_memory: not glibc (%s %s), malloc left as it is", platform.system(), platform.libc_ver())
         return False
     libc = ctypes.CDLL(None)
