@@ -16,8 +16,8 @@ defaults:
   - trainer: default        # Lightning Trainer arguments; trainer=ddp trainer.devices=N: N processes (conf/trainer/ddp.yaml)
 
 seed: 0
-hidden_precision: fp32   # fp32 (exact) | bf16: hidden layers of every MLP under bf16 autocast (AMX CPUs, GPUs)
-softplus: native         # native (nn.Softplus) | fused: own first/second derivatives, kernels fused by torch.compile (ncsdf/models/softplus.py)
+hidden_precision: auto   # auto: bf16 where bf16 matmuls are native (AMX / AVX512-BF16 CPUs, GPUs), else fp32 | fp32 (exact) | bf16: hidden layers of every MLP under bf16 autocast
+softplus: auto           # auto: fused with bf16 layers where torch.compile builds kernels, else native | native (nn.Softplus, exact) | fused: own first/second derivatives, kernels fused by torch.compile (ncsdf/models/softplus.py)
 threads: auto            # torch threads per job: auto = cores / n_jobs under hydra/launcher=parallel, else all cores
 flush_denormals: true   # CPU: subnormal floats as zero (a trained model steps 1.2-1.4x faster); see ncsdf/utils/numerics.py
 keep_freed_memory: true # CPU (glibc): malloc keeps freed memory for reuse, no page faults on large tensors (the paper-size fp32 step ~2x faster, values bit-identical); see ncsdf/utils/memory.py
@@ -53,7 +53,7 @@ system:
   lr_final_ratio: ${schedule.lr_final_ratio}
   cos_anneal_steps: ${schedule.cos_anneal_steps}
   val_chunk: ${schedule.val_chunk}
-  fused_adam: false        # true: torch's fused Adam kernel, the same update up to float rounding (tests/test_optimizer.py)
+  fused_adam: true         # torch's fused Adam kernel, the same update up to float rounding (tests/test_optimizer.py); false: the per-parameter loop
   backward_to_parameters: true   # backward only into the parameters, pruning the sample points' gradients: bit-identical, ~10% faster; false: plain loss.backward()
 
 callbacks:

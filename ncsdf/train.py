@@ -12,12 +12,14 @@ import lightning as L
 import torch
 from hydra.utils import instantiate
 from lightning.pytorch.callbacks import LearningRateMonitor, ModelCheckpoint
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, OmegaConf, open_dict
 
 from ncsdf import run_dir as rd
 from ncsdf.data.scene import SceneError
 from ncsdf.distributed import process_rank
 from ncsdf.loggers import finish_wandb_runs
+from ncsdf.models.mlp import check_precision
+from ncsdf.models.softplus import resolve_softplus
 from ncsdf.systems.neus import IncompatibleConfigError, NonFiniteLossError
 from ncsdf.utils.memory import keep_freed_memory
 from ncsdf.utils.numerics import flush_denormals
@@ -50,6 +52,19 @@ def job_threads(setting: int | str | None) -> int | None:
     n_jobs = int(launcher.get("n_jobs") or 1)
     n_jobs = cores if n_jobs <= 0 else n_jobs
     return max(1, cores // n_jobs)
+
+
+def resolve_auto_choices(cfg: DictConfig) -> None:
+    """Replace the hardware-dependent `auto` values (`hidden_precision`, `softplus`) by what this machine runs
+    (ncsdf/utils/hardware.py), so that the run's saved config records the choice."""
+    if "hidden_precision" not in cfg or "softplus" not in cfg:
+        return
+    accelerator = str(OmegaConf.select(cfg, "trainer.accelerator", default="auto"))
+    device_type = "cpu" if accelerator == "cpu" else None
+    with open_dict(cfg):
+        cfg.hidden_precision = check_precision(cfg.hidden_precision, device_type)
+        cfg.softplus = resolve_softplus(cfg.softplus, cfg.hidden_precision, device_type)
+    log.info("hidden layers in %s, softplus %s", cfg.hidden_precision, cfg.softplus)
 
 
 def apply_process_settings(cfg: DictConfig) -> None:
@@ -116,6 +131,7 @@ def run(cfg: DictConfig) -> float | None:
     run_dir = resolve_run_dir(cfg)
     rank_zero = process_rank() == 0  # DDP ranks > 0 (trainer=ddp) share rank 0's run directory and write nothing
     try:
+        resolve_auto_choices(cfg)
         if rank_zero:
             rd.refuse_to_overwrite(run_dir, resuming=cfg.ckpt_path is not None)
             run_dir.mkdir(parents=True, exist_ok=True)

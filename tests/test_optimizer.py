@@ -1,8 +1,8 @@
-"""system.fused_adam=true (torch's fused Adam kernel) against the default per-parameter Adam.
+"""system.fused_adam=true (torch's fused Adam kernel, the default) against the per-parameter Adam (false).
 
 Both optimizers are fed the same gradients, step after step, from one training run on the tiny room (the
-default Adam steps the trained system, the fused one a copy of its weights): the fused update must equal the
-default one up to float rounding in every parameter group (hash grid at 10x lr, MLPs, colour, density, f_n).
+per-parameter Adam steps the trained system, the fused one a copy of its weights): the fused update must equal the
+per-parameter one up to float rounding in every parameter group (hash grid at 10x lr, MLPs, colour, density, f_n).
 Feeding the same gradients keeps the comparison about the kernel: two separately trained copies drift apart
 by rounding that training amplifies (grid rows with gradients near Adam's eps)."""
 
@@ -19,9 +19,9 @@ STEPS = 6
 
 
 def shadow_training(overrides: list[str], stage: int | None = None):
-    """Train STEPS steps with the default Adam while a fused Adam steps a copy on the same gradients.
+    """Train STEPS steps with the per-parameter Adam while a fused Adam steps a copy on the same gradients.
     Returns the system, the copy and the system's weights before training (by parameter name)."""
-    cfg = compose_config(["dataset=analytic/tiny", "size=tiny", "schedule=smoke"] + overrides)
+    cfg = compose_config(["dataset=analytic/tiny", "size=tiny", "schedule=smoke", "system.fused_adam=false"] + overrides)
     dm = instantiate(cfg.dataset)
     dm.setup("fit")
     torch.manual_seed(0)

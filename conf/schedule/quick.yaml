@@ -1,18 +1,18 @@
 # @package _global_
 # Quick CPU schedule: `python launch.py` on the synthetic room in about 10 minutes on 2 CPU cores (docs/results.md).
 schedule:
-  stage2_start: 300      # 25% of the run in stage 1 (paper: ~20k of 80k-100k steps)
-  max_steps: 1200
+  stage2_start: 250      # 25% of the run in stage 1 (paper: ~20k of 80k-100k steps)
+  max_steps: 1000       # 1200 gave the same F-score (docs/results.md, "A faster default run")
   rays_per_batch: 512
   lr: 1.0e-3
-  warmup_steps: 100
+  warmup_steps: 83
   lr_final_ratio: 0.05
   cos_anneal_steps: 0
   n_samples: 16
-  n_importance: 16
+  n_importance: 8        # 16 took 1.4-1.7x longer per step for the same F-score (docs/results.md, "A faster default run")
   up_sample_steps: 2
-  val_every: 600
-  checkpoint_every: 600
+  val_every: 1000
+  checkpoint_every: 1000
   val_chunk: 2048         # rays per validation chunk on CPU: 8192 is ~3x slower (cache-bound), 512 no faster
   final_min_inv_s: 200.0   # rising floor of the NeuS sharpness tau (null: off)
   mesh_resolution: 160

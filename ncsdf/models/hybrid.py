@@ -13,7 +13,7 @@ import torch
 
 from ncsdf.models.geometry import Geometry, MLPGeometry, split_sdf
 from ncsdf.models.grid_encoding import MultiResGrid
-from ncsdf.models.mlp import MLP
+from ncsdf.models.mlp import MLP, check_precision
 from ncsdf.models.softplus import softplus_factory
 
 
@@ -62,7 +62,8 @@ class HybridGeometry(Geometry):
         self.grid = MultiResGrid(num_levels, features_per_level, min_resolution, max_resolution, log2_hashmap_size, bound)
         # Softplus: smooth second derivatives for the eikonal loss.
         self.decoder = MLP(1 + smooth_dim + self.grid.out_dim, decoder_hidden_dim, decoder_layers, 1 + feature_dim,
-                           activation=softplus_factory(softplus_beta, softplus_impl), hidden_precision=hidden_precision)
+                           activation=softplus_factory(softplus_beta, softplus_impl, check_precision(hidden_precision)),
+                           hidden_precision=hidden_precision)
         with torch.no_grad():
             last = self.decoder[-1]
             last.weight[0].zero_()

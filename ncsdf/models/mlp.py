@@ -2,7 +2,8 @@
 (NeuS / IGR initialisation, for SDF outputs), both with a choice of hidden-layer precision.
 
 `hidden_precision="bf16"` runs the hidden layers' matmuls under bf16 autocast (AMX on recent x86
-CPUs, tensor cores on GPUs). The input and output layers stay fp32 (the SDF and its features come
+CPUs, tensor cores on GPUs); `"auto"` (the default) chooses bf16 where this machine has native bf16
+matmuls (`ncsdf.utils.hardware.native_bf16`) and fp32 elsewhere. The input and output layers stay fp32 (the SDF and its features come
 out of an fp32 layer), except the colour net's input layer (`exact_input=False`). Everything outside the MLPs
 (encodings, grids, alpha, compositing) stays fp32. "fp32" is the exact path.
 """
@@ -17,13 +18,19 @@ import torch
 from torch import nn
 
 from ncsdf.models.softplus import FusedSoftplus, softplus_factory
+from ncsdf.utils.hardware import native_bf16
 
-HIDDEN_PRECISIONS = ("fp32", "bf16")
+HIDDEN_PRECISIONS = ("fp32", "bf16", "auto")
 
 
-def check_precision(hidden_precision: str) -> str:
+def check_precision(hidden_precision: str, device_type: str | None = None) -> str:
+    """The precision to run: `hidden_precision` itself, or for "auto" bf16 where bf16 matmuls are native on
+    `device_type` (None: the GPU if there is one, else the CPU; AMX-BF16 / AVX512-BF16 CPUs, GPUs of compute
+    capability 8.0+) and fp32 (the exact path) elsewhere."""
     if hidden_precision not in HIDDEN_PRECISIONS:
         raise ValueError(f"hidden_precision must be one of {HIDDEN_PRECISIONS}, got {hidden_precision!r}")
+    if hidden_precision == "auto":
+        return "bf16" if native_bf16(device_type) else "fp32"
     return hidden_precision
 
 
@@ -136,7 +143,7 @@ class SDFMLP(nn.Module):
             if weight_norm:
                 layer = nn.utils.parametrizations.weight_norm(layer)
             self.layers.append(layer)
-        self.activation = softplus_factory(softplus_beta, softplus_impl)()
+        self.activation = softplus_factory(softplus_beta, softplus_impl, self.hidden_precision)()
 
     def _geometric_init(self, layer, i, last, in_dim, n_id, radius, inside_out, out_dim) -> None:
         with torch.no_grad():

@@ -17,7 +17,10 @@ Its three elementwise kernels are compiled by `torch.compile` (one fused loop ea
 derivatives equal `nn.Softplus(beta)`'s (tests/test_softplus.py): softplus's own threshold (linear above
 beta z > 20) is kept, and its derivative there is sigmoid's, within 2e-9 of 1.
 
-Choose with the top-level `softplus: native | fused` (conf/config.yaml); `native` is nn.Softplus.
+Choose with the top-level `softplus: auto | native | fused` (conf/config.yaml); `native` is nn.Softplus; `auto`
+(the default) is `fused` under bf16 hidden layers where torch.compile can build kernels, where it was measured
+faster, and `native` elsewhere (with fp32 layers on the default's narrow networks fused was slower:
+docs/results.md, "The value kernel as torch's own softplus").
 """
 
 from __future__ import annotations
@@ -27,7 +30,9 @@ from collections.abc import Callable
 import torch
 from torch import nn
 
-SOFTPLUS_IMPLS = ("native", "fused")
+from ncsdf.utils.hardware import kernel_compiler
+
+SOFTPLUS_IMPLS = ("native", "fused", "auto")
 THRESHOLD = 20.0  # nn.Softplus's: linear above beta * z > 20
 
 
@@ -147,10 +152,19 @@ class FusedSoftplus(nn.Module):
         return f"beta={self.beta}, compiled={self.kernels.compiled}"
 
 
-def softplus_factory(beta: float, impl: str) -> Callable[[], nn.Module]:
-    """A constructor of the chosen Softplus: `native` (nn.Softplus) or `fused` (FusedSoftplus, compiled)."""
-    if impl == "native":
+def resolve_softplus(impl: str, hidden_precision: str, device_type: str | None = None) -> str:
+    """`impl`, or for "auto": fused with bf16 hidden layers (`hidden_precision`, already resolved) where
+    torch.compile can build kernels for `device_type` (None: the GPU if there is one, else the CPU), else native."""
+    if impl not in SOFTPLUS_IMPLS:
+        raise ValueError(f"softplus must be one of {SOFTPLUS_IMPLS}, got {impl!r}")
+    if impl == "auto":
+        return "fused" if hidden_precision == "bf16" and kernel_compiler(device_type) else "native"
+    return impl
+
+
+def softplus_factory(beta: float, impl: str, hidden_precision: str = "fp32") -> Callable[[], nn.Module]:
+    """A constructor of the chosen Softplus: `native` (nn.Softplus), `fused` (FusedSoftplus, compiled) or `auto`
+    (`resolve_softplus` with the network's resolved `hidden_precision`)."""
+    if resolve_softplus(impl, hidden_precision) == "native":
         return lambda: nn.Softplus(beta=beta)
-    if impl == "fused":
-        return lambda: FusedSoftplus(beta=beta, compile=True)
-    raise ValueError(f"softplus must be one of {SOFTPLUS_IMPLS}, got {impl!r}")
+    return lambda: FusedSoftplus(beta=beta, compile=True)
