@@ -11,7 +11,7 @@ positional encoding, every Linear + Softplus and the grid's trilinear interpolat
 pass, so the loss needs only a first-order backward (a lever the speed issue lists). Both compute
 sdf, feature and gradient for the same points, then sdf^2 + feature^2 + eikonal, backward; the script
 checks that both give the same gradient and parameter gradients, and prints the median ms of each,
-alternating. MLP and hybrid geometries with Softplus (not the bf16 path).
+alternating. MLP and hybrid geometries with Softplus, in fp32 (the exact path, not `auto`'s bf16).
 """
 
 from __future__ import annotations
@@ -114,7 +114,8 @@ def main(argv: list[str] | None = None) -> None:
         torch.set_num_threads(args.threads)
     torch.manual_seed(0)
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        cfg = compose("config", overrides=args.overrides)
+        # the forward-mode code is fp32 with nn.Softplus: the exact path, whatever `auto` would choose here
+        cfg = compose("config", overrides=["hidden_precision=fp32", "softplus=native"] + args.overrides)
     geometry = instantiate(cfg.geometry)
     if not isinstance(geometry, (MLPGeometry, HybridGeometry)):
         raise SystemExit(f"forward mode is written for the mlp and hybrid geometries, not {type(geometry).__name__}")

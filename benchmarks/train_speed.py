@@ -3,7 +3,8 @@
     python benchmarks/train_speed.py                       # the default method at the paper schedule, 1024 rays
     python benchmarks/train_speed.py geometry=mlp sampler=random nc=off --rays 512 --steps 4 --warmup 1   # equal work
     python benchmarks/train_speed.py --rows all hidden_precision=bf16                                    # every row
-    python benchmarks/train_speed.py ... hidden_precision=bf16 softplus=fused   # the fast paths (first steps compile)
+    python benchmarks/train_speed.py ... hidden_precision=bf16 softplus=fused   # the fast paths (the default where the hardware has them)
+    python benchmarks/train_speed.py ... hidden_precision=fp32 softplus=native  # the exact path
 
 Any Hydra override of conf/ is accepted; the dataset defaults to the tiny analytic room so the
 number measures the model, not data loading. Prints the device, the config and the median.
@@ -24,7 +25,7 @@ import torch
 from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 
-from ncsdf.train import apply_process_settings
+from ncsdf.train import apply_process_settings, resolve_auto_choices
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
@@ -62,6 +63,7 @@ def time_config(overrides: list[str], steps: int, warmup: int) -> dict:
     """Median step time of one config over `steps` timed steps after `warmup` untimed ones."""
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         cfg = compose("config", overrides=overrides)
+    resolve_auto_choices(cfg)  # report the precision and Softplus that ran, not "auto"
     L.seed_everything(0, verbose=False)
     apply_process_settings(cfg)  # as training does: subnormal flushing, freed memory kept (lasts for the process)
     total = steps + warmup

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from omegaconf import OmegaConf
 
 from conftest import TINY_OVERRIDES, compose_config
 from ncsdf import run_dir as rd
@@ -56,6 +57,8 @@ def test_a_run_writes_the_files_the_module_names(finished_run):
     with pytest.raises(SceneError, match="already holds the outputs of an earlier run"):
         rd.refuse_to_overwrite(finished_run, resuming=False)
     rd.refuse_to_overwrite(finished_run, resuming=True)
+    saved = OmegaConf.load(finished_run / rd.CONFIG)  # the run records what `auto` chose
+    assert saved.hidden_precision in ("fp32", "bf16") and saved.softplus in ("native", "fused")
 
 
 def test_load_run_restores_the_trained_system_and_scores_like_the_run(finished_run):
@@ -121,7 +124,7 @@ def test_step_ab_benchmark_alternates_two_configs(capsys):
     a switch that changes the values (bf16 hidden layers) does not."""
     common = ["dataset=analytic/tiny", "size=tiny", "schedule=smoke", "--steps", "2", "--warmup", "1"]
     load_benchmark("step_ab").main(["system.backward_to_parameters=false", "", "--fresh-batches"] + common)
-    load_benchmark("step_ab").main(["", "hidden_precision=bf16"] + common)
+    load_benchmark("step_ab").main(["hidden_precision=fp32", "hidden_precision=bf16"] + common)
     same, changed = json_lines(capsys.readouterr().out)
     assert same["a_ms"] > 0 and same["b_ms"] > 0 and same["b"] == [] and same["fresh_batches"]
     assert same["a_loss_last"] == same["b_loss_last"]

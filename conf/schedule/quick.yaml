@@ -1,5 +1,6 @@
 # @package _global_
-# Quick CPU schedule: `python launch.py` on the synthetic room in about 10 minutes on 2 CPU cores (docs/results.md).
+# Quick CPU schedule: `python launch.py` on the synthetic room on 2 CPU cores, about half the time of the earlier
+# 1200-step schedule (schedule=quick_1200) for the same F-score (docs/results.md, "A faster default run").
 schedule:
   stage2_start: 250      # 25% of the run in stage 1 (paper: ~20k of 80k-100k steps)
   max_steps: 1000       # 1200 gave the same F-score (docs/results.md, "A faster default run")
@@ -9,7 +10,7 @@ schedule:
   lr_final_ratio: 0.05
   cos_anneal_steps: 0
   n_samples: 16
-  n_importance: 8        # 16 took 1.4-1.7x longer per step for the same F-score (docs/results.md, "A faster default run")
+  n_importance: 8        # 16: 1.4-1.9x the step, no better F-score (docs/results.md, "A faster default run")
   up_sample_steps: 2
   val_every: 1000
   checkpoint_every: 1000
