@@ -2,10 +2,11 @@
 (NeuS / IGR initialisation, for SDF outputs), both with a choice of hidden-layer precision.
 
 `hidden_precision="bf16"` runs the hidden layers' matmuls under bf16 autocast (AMX on recent x86
-CPUs, tensor cores on GPUs); `"auto"` (the default) chooses bf16 where this machine has native bf16
-matmuls (`ncsdf.utils.hardware.native_bf16`) and fp32 elsewhere. The input and output layers stay fp32 (the SDF and its features come
-out of an fp32 layer), except the colour net's input layer (`exact_input=False`). Everything outside the MLPs
-(encodings, grids, alpha, compositing) stays fp32. "fp32" is the exact path.
+CPUs, tensor cores on GPUs); `"auto"` (the config's default) chooses bf16 where this machine has native
+bf16 matmuls (`ncsdf.utils.hardware.native_bf16`) and fp32 elsewhere. The input and output layers stay
+fp32 (the SDF and its features come out of an fp32 layer), except the colour net's input layer
+(`exact_input=False`). Everything outside the MLPs (encodings, grids, alpha, compositing) stays fp32.
+"fp32" is the exact path.
 """
 
 from __future__ import annotations
