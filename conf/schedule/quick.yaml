@@ -3,7 +3,7 @@
 # 1200-step schedule (schedule=quick_1200) for the same F-score (docs/results.md, "A faster default run").
 schedule:
   stage2_start: 250      # 25% of the run in stage 1 (paper: ~20k of 80k-100k steps)
-  max_steps: 1000       # 1200 gave the same F-score (docs/results.md, "A faster default run")
+  max_steps: 1000       # 1200 scored within noise of it (docs/results.md, "A faster default run")
   rays_per_batch: 512
   lr: 1.0e-3
   warmup_steps: 83
