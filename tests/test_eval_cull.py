@@ -2,6 +2,7 @@
 
 import numpy as np
 import trimesh
+from threadpoolctl import threadpool_info
 
 from ncsdf.eval.cameras import EvalCameras
 from ncsdf.eval.cull import visible_mask
@@ -48,3 +49,25 @@ def test_visibility_protocol_ignores_unseen_geometry():
     plain = evaluate_meshes(wall(1.0), gt, EvalSettings("none", 0.05, "surface", num_surface_points=20000)).metrics
     assert culled["recall"] == 1.0 and culled["prec"] == 1.0
     assert plain["recall"] < 0.9  # the hidden patch (0.16 of 1.16 m^2) counts without culling
+
+
+def test_evaluation_runs_numpys_blas_on_one_thread_and_restores_it(monkeypatch):
+    """The protocols alternate numpy and torch per camera; numpy's BLAS threads must not compete meanwhile."""
+    from ncsdf.eval import protocols
+
+    def blas_threads() -> list[int]:
+        return [info["num_threads"] for info in threadpool_info() if info["user_api"] == "blas"]
+
+    before = blas_threads()
+    assert before  # numpy's BLAS is loaded and visible to threadpoolctl
+    seen = []
+
+    def recording_visible_mask(*args, **kwargs):
+        seen.append(blas_threads())
+        return visible_mask(*args, **kwargs)
+
+    monkeypatch.setattr(protocols, "visible_mask", recording_visible_mask)
+    cams = EvalCameras(K=K, c2w=np.eye(4)[None], width=64, height=48)
+    evaluate_meshes(wall(1.0), wall(1.0), EvalSettings("visibility", 0.05, num_surface_points=2000), cams)
+    assert seen and all(threads == [1] * len(before) for threads in seen)
+    assert blas_threads() == before

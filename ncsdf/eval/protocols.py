@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import trimesh
+from threadpoolctl import threadpool_limits
 
 from ncsdf.eval.cameras import EvalCameras
 from ncsdf.eval.cull import visible_mask
@@ -114,11 +115,14 @@ def _visible(mesh: trimesh.Trimesh, pts: PointSet, cameras: EvalCameras, s: Eval
     return pts.subset(masks[0]), (masks[1] if with_vertices else None)
 
 
+@threadpool_limits.wrap(limits=1, user_api="blas")
 def evaluate_meshes(pred: trimesh.Trimesh, gt: trimesh.Trimesh, settings: EvalSettings | None = None,
                     cameras: EvalCameras | None = None, vertex_masks: bool = False) -> EvalResult:
     """Run `settings.protocol` on two metric-world meshes and compute the metrics.
 
-    `vertex_masks` also computes per-vertex visibility (for coloured meshes).
+    `vertex_masks` also computes per-vertex visibility (for coloured meshes). Numpy's BLAS runs on one
+    thread meanwhile: the protocols alternate numpy and torch work per camera, and OpenBLAS's threads,
+    spinning after each numpy product, took the cores from torch's (the culling ran 2-3x slower).
     """
     s = settings or EvalSettings()
     protocol, points, threshold = s.protocol, s.point_set, s.threshold

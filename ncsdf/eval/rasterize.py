@@ -57,27 +57,43 @@ class DepthRasterizer:
 
     @torch.no_grad()
     def depth(self, K: np.ndarray, c2w: np.ndarray, width: int, height: int, near: float = 0.05,
-               cull_backfaces: bool = True) -> np.ndarray:
-        """Depth image (height, width) float32 of the nearest surface along each pixel's ray."""
+              cull_backfaces: bool = True) -> np.ndarray:
+        """Depth image (height, width) float32 of the nearest surface along each pixel's ray.
+
+        Vertices are projected once each; faces wholly in front of the near plane take their corners'
+        projections, only the few that cross it are clipped, and faces whose pixel box misses the image are
+        dropped before any edge function is computed (most of a room's faces, from any one camera)."""
         dev = self.device
         c2w_t = torch.as_tensor(np.asarray(c2w, dtype=np.float64), device=dev)
         R, t = c2w_t[:3, :3], c2w_t[:3, 3]
         vc = (self.vertices - t) @ R  # world -> camera: R^T (x - t)
-        tri = vc[self.faces]  # (F, 3, 3)
+        faces = self.faces
         if cull_backfaces:
+            tri = vc[faces]
             n = torch.linalg.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-            tri = tri[(n * tri[:, 0]).sum(1) < 0]
-        tri = tri[(tri[..., 2] >= near).any(1)]
-        tri = _clip_near(tri, near)
+            faces = faces[(n * tri[:, 0]).sum(1) < 0]
         fx, fy, cx, cy = float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2])
-        z = tri[..., 2]
-        x = fx * tri[..., 0] / z + cx
-        y = fy * tri[..., 1] / z + cy
+        in_front = (vc[:, 2] >= near)[faces]  # (F, 3)
+        whole = in_front.all(1)
+        zv = vc[:, 2]
+        xv = fx * vc[:, 0] / zv + cx  # behind-the-camera vertices give garbage here, used by no whole face
+        yv = fy * vc[:, 1] / zv + cy
+        kept = faces[whole]
+        x, y, z = xv[kept], yv[kept], zv[kept]  # (T, 3) each
+        crossing = in_front.any(1) & ~whole
+        if crossing.any():
+            clipped = _clip_near(vc[faces[crossing]], near)
+            cz = clipped[..., 2]
+            x = torch.cat([x, fx * clipped[..., 0] / cz + cx])
+            y = torch.cat([y, fy * clipped[..., 1] / cz + cy])
+            z = torch.cat([z, cz])
         u0 = torch.ceil(x.min(1).values).clamp(min=0)
         u1 = torch.floor(x.max(1).values).clamp(max=width - 1)
         v0 = torch.ceil(y.min(1).values).clamp(min=0)
         v1 = torch.floor(y.max(1).values).clamp(max=height - 1)
-        ok = (u1 >= u0) & (v1 >= v0)
+        on_image = ((u1 >= u0) & (v1 >= v0)).nonzero().squeeze(1)
+        x, y, z = x[on_image], y[on_image], z[on_image]
+        u0, u1, v0, v1 = u0[on_image], u1[on_image], v0[on_image], v1[on_image]
         # Edge functions e_i(p) for edge (j, k) opposite vertex i, in coordinates local to (u0, v0).
         xl, yl = x - u0[:, None], y - v0[:, None]
         j, k = [1, 2, 0], [2, 0, 1]
@@ -85,8 +101,7 @@ class DepthRasterizer:
         eb = xl[:, k] - xl[:, j]  # coefficient of dy
         ec = (yl[:, k] - yl[:, j]) * xl[:, j] - (xl[:, k] - xl[:, j]) * yl[:, j]
         area = ec.sum(1)  # = e_0 + e_1 + e_2 at any point: twice the signed area
-        ok &= area.abs() > 1e-12
-        sel = ok.nonzero().squeeze(1)
+        sel = (area.abs() > 1e-12).nonzero().squeeze(1)
         inv_area = 1.0 / area[sel, None]
         ea, eb, ec = ea[sel] * inv_area, eb[sel] * inv_area, ec[sel] * inv_area  # barycentrics
         iz = 1.0 / z[sel]
