@@ -1,12 +1,18 @@
-"""Speed of `ncsdf-eval` (protocol none): a 1M-vertex mesh against a 1M-vertex GT, both point sets.
+"""Speed of the evaluation: `ncsdf-eval` on large meshes, or a finished run's own evaluation.
 
-Times the whole command path (read both PLYs, build point sets, KD-tree metrics) and prints the
-median of a few repeats with the machine it ran on.  Usage: python benchmarks/eval_speed.py [--repeats 3]
+    python benchmarks/eval_speed.py [--repeats 3]          # protocol none, 1M-vertex mesh against 1M-vertex GT
+    python benchmarks/eval_speed.py --run RUN_DIR          # the run's `eval` config on its mesh.ply
+
+The first times the whole command path (read both PLYs, build point sets, KD-tree metrics) for both point
+sets; the second what a training run spends after writing its mesh (for the default run: the visibility
+protocol's depth renders from every training camera, surface samples, metrics) and prints the F-score it
+gives, which must equal the run's `metrics.json`. Medians of a few repeats, with the machine they ran on.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
 import statistics
@@ -16,8 +22,10 @@ from pathlib import Path
 
 import numpy as np
 import trimesh
+from hydra.utils import instantiate
 
 from ncsdf.eval.cli import main as eval_main
+from ncsdf.run_dir import MESH, METRICS, load_run
 
 
 def grid_mesh(n: int, size: float, offset: float, seed: int) -> trimesh.Trimesh:
@@ -45,12 +53,34 @@ def machine() -> str:
     return f"{cpu}, {cores} usable cores, {platform.system()} {platform.release()}, Python {platform.python_version()}"
 
 
-def main() -> None:
+def time_run_evaluation(run_dir: Path, repeats: int) -> None:
+    """The run's configured evaluation on its final mesh, as the MeshExport callback calls it."""
+    run = load_run(run_dir, load_weights=False)
+    evaluate = instantiate(run.config.eval)
+    mesh = trimesh.load(run_dir / MESH, process=False)
+    times, fscores = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(repeats):
+            t = time.perf_counter()
+            payload = evaluate(mesh, run.scene, Path(tmp), Path(tmp) / MESH)
+            times.append(time.perf_counter() - t)
+            fscores.append(payload["fscore"])
+    recorded = json.loads((run_dir / METRICS).read_text()).get("fscore") if (run_dir / METRICS).is_file() else None
+    print(json.dumps({"run": str(run_dir), "protocol": evaluate.settings.protocol, "faces": len(mesh.faces),
+                      "median_s": round(statistics.median(times), 2), "times_s": [round(t, 2) for t in times],
+                      "fscore": fscores[0], "fscore_in_metrics_json": recorded, "repeats": repeats}))
+
+
+def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--side", type=int, default=1000, help="vertices per side (1000 -> 1M vertices)")
-    args = ap.parse_args()
+    ap.add_argument("--run", type=Path, default=None, help="a finished run directory: time its own evaluation")
+    args = ap.parse_args(argv)
     print(f"machine: {machine()}")
+    if args.run is not None:
+        time_run_evaluation(args.run, args.repeats)
+        return
     with tempfile.TemporaryDirectory() as tmp:
         pred, gt = Path(tmp) / "pred.ply", Path(tmp) / "gt.ply"
         grid_mesh(args.side, 20.0, 0.01, 0).export(pred)

@@ -86,7 +86,10 @@ def test_benchmarks_run_on_a_finished_run(finished_run, tmp_path, capsys):
     load_benchmark("fscore_vs_time").main([run_arg, "--out", str(tmp_path / "f.png")])
     load_benchmark("cross_section").main([run_arg, "--z", "0.0", "--out", str(tmp_path / "c.png")])
     load_benchmark("step_profile").main(["--run", run_arg, "--steps", "1", "--warmup", "0", "--val-chunks", "1024"])
+    load_benchmark("eval_speed").main(["--run", run_arg, "--repeats", "1"])
     rows = json_lines(capsys.readouterr().out)
+    evaluation = rows.pop()
+    assert evaluation["protocol"] == "visibility" and evaluation["fscore"] == evaluation["fscore_in_metrics_json"]
     normal = rows[0]
     assert normal["views"] == 2 and normal["prior_vs_gt_deg"] < 0.05  # the tiny room's priors are exact (float32 acos)
     assert 0.0 < normal["sdf_normal_vs_gt_deg"] < 90.0 and "comp_normal_vs_prior_deg" in normal
