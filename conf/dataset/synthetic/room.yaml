@@ -2,7 +2,7 @@
 # Any generator parameter can be overridden, e.g. dataset.params.noise_sigma=0.1 dataset.params.seed=3
 _target_: ncsdf.data.modules.synthetic.SyntheticDataModule
 cache_dir: ${oc.env:NCSDF_CACHE,'~/.cache/ncsdf'}/synthetic
-val_views: 2
+val_views: 1   # one view (the first): each 160x120 view costs 8-10 s of the default run's validation on 2 CPU cores; 2 for the first and last
 params:
   seed: 0
   width: 160
