@@ -25,6 +25,7 @@ import trimesh
 from hydra.utils import instantiate
 
 from ncsdf.eval.cli import main as eval_main
+from ncsdf.eval.io import load_mesh
 from ncsdf.run_dir import MESH, METRICS, load_run
 
 
@@ -57,7 +58,7 @@ def time_run_evaluation(run_dir: Path, repeats: int) -> None:
     """The run's configured evaluation on its final mesh, as the MeshExport callback calls it."""
     run = load_run(run_dir, load_weights=False)
     evaluate = instantiate(run.config.eval)
-    mesh = trimesh.load(run_dir / MESH, process=False)
+    mesh = load_mesh(run_dir / MESH)
     times, fscores = [], []
     with tempfile.TemporaryDirectory() as tmp:
         for _ in range(repeats):

@@ -73,9 +73,9 @@ class DepthRasterizer:
             n = torch.linalg.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
             faces = faces[(n * tri[:, 0]).sum(1) < 0]
         fx, fy, cx, cy = float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2])
-        in_front = (vc[:, 2] >= near)[faces]  # (F, 3)
-        whole = in_front.all(1)
         zv = vc[:, 2]
+        in_front = (zv >= near)[faces]  # (F, 3)
+        whole = in_front.all(1)
         xv = fx * vc[:, 0] / zv + cx  # behind-the-camera vertices give garbage here, used by no whole face
         yv = fy * vc[:, 1] / zv + cy
         kept = faces[whole]
