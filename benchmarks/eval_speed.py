@@ -59,17 +59,16 @@ def time_run_evaluation(run_dir: Path, repeats: int) -> None:
     run = load_run(run_dir, load_weights=False)
     evaluate = instantiate(run.config.eval)
     mesh = load_mesh(run_dir / MESH)
-    times, fscores = [], []
+    times = []
     with tempfile.TemporaryDirectory() as tmp:
         for _ in range(repeats):
             t = time.perf_counter()
             payload = evaluate(mesh, run.scene, Path(tmp), Path(tmp) / MESH)
             times.append(time.perf_counter() - t)
-            fscores.append(payload["fscore"])
     recorded = json.loads((run_dir / METRICS).read_text()).get("fscore") if (run_dir / METRICS).is_file() else None
     print(json.dumps({"run": str(run_dir), "protocol": evaluate.settings.protocol, "faces": len(mesh.faces),
                       "median_s": round(statistics.median(times), 2), "times_s": [round(t, 2) for t in times],
-                      "fscore": fscores[0], "fscore_in_metrics_json": recorded, "repeats": repeats}))
+                      "fscore": payload["fscore"], "fscore_in_metrics_json": recorded, "repeats": repeats}))
 
 
 def main(argv: list[str] | None = None) -> None:

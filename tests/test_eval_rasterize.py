@@ -80,7 +80,8 @@ def plain_depth(r: DepthRasterizer, K, c2w, width, height, near, cull_backfaces)
     ec = (yl[:, k] - yl[:, j]) * xl[:, j] - (xl[:, k] - xl[:, j]) * yl[:, j]
     area = ec.sum(1)
     sel = ((u1 >= u0) & (v1 >= v0) & (area.abs() > 1e-12)).nonzero().squeeze(1)
-    ea, eb, ec = (e[sel] / area[sel, None] for e in (ea, eb, ec))
+    inv_area = 1.0 / area[sel, None]
+    ea, eb, ec = (e[sel] * inv_area for e in (ea, eb, ec))
     iz = 1.0 / z[sel]
     coef = torch.cat([ea, eb, ec, (ea * iz).sum(1, keepdim=True), (eb * iz).sum(1, keepdim=True),
                       (ec * iz).sum(1, keepdim=True)], 1).to(torch.float32)

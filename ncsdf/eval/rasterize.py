@@ -73,20 +73,20 @@ class DepthRasterizer:
             n = torch.linalg.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
             faces = faces[(n * tri[:, 0]).sum(1) < 0]
         fx, fy, cx, cy = float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2])
-        zv = vc[:, 2]
-        in_front = (zv >= near)[faces]  # (F, 3)
+
+        def project(p: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+            """Camera-space points (..., 3) -> pixel x, pixel y and depth z."""
+            return fx * p[..., 0] / p[..., 2] + cx, fy * p[..., 1] / p[..., 2] + cy, p[..., 2]
+
+        in_front = (vc[:, 2] >= near)[faces]  # (F, 3)
         whole = in_front.all(1)
-        xv = fx * vc[:, 0] / zv + cx  # behind-the-camera vertices give garbage here, used by no whole face
-        yv = fy * vc[:, 1] / zv + cy
+        xv, yv, zv = project(vc)  # behind-the-camera vertices give garbage here, used by no whole face
         kept = faces[whole]
         x, y, z = xv[kept], yv[kept], zv[kept]  # (T, 3) each
         crossing = in_front.any(1) & ~whole
         if crossing.any():
-            clipped = _clip_near(vc[faces[crossing]], near)
-            cz = clipped[..., 2]
-            x = torch.cat([x, fx * clipped[..., 0] / cz + cx])
-            y = torch.cat([y, fy * clipped[..., 1] / cz + cy])
-            z = torch.cat([z, cz])
+            clip_x, clip_y, clip_z = project(_clip_near(vc[faces[crossing]], near))
+            x, y, z = torch.cat([x, clip_x]), torch.cat([y, clip_y]), torch.cat([z, clip_z])
         u0 = torch.ceil(x.min(1).values).clamp(min=0)
         u1 = torch.floor(x.max(1).values).clamp(max=width - 1)
         v0 = torch.ceil(y.min(1).values).clamp(min=0)
