@@ -9,8 +9,8 @@ import copy
 import lightning as L
 import pytest
 import torch
-
 from conftest import compose_config
+
 from ncsdf.train import build
 
 pytestmark = [pytest.mark.gpu, pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")]
@@ -68,6 +68,15 @@ def test_bf16_matches_fp32_on_the_gpu():
     assert float(angle.mean()) < 1.0
 
 
+def eikonal_results(model: torch.nn.Module) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """SDF, SDF gradient and the parameters' gradient of |sdf| + eikonal on fixed points in [-0.8, 0.8]^3."""
+    x = torch.rand(65536, 3, device="cuda", generator=torch.Generator("cuda").manual_seed(0)) * 1.6 - 0.8
+    sdf, _, grad = model.sdf_and_gradient(x, create_graph=True)
+    loss = sdf.abs().mean() + ((grad.norm(dim=-1) - 1) ** 2).mean()
+    params = torch.autograd.grad(loss, list(model.parameters()), allow_unused=True)
+    return sdf.detach(), grad.detach(), torch.cat([p.reshape(-1) for p in params if p is not None])
+
+
 def test_fused_softplus_matches_native_on_the_gpu():
     """softplus=fused (compiled by Triton on CUDA) against nn.Softplus: SDF, gradient, eikonal parameter gradients."""
     from ncsdf.models.hybrid import HybridGeometry
@@ -77,14 +86,25 @@ def test_fused_softplus_matches_native_on_the_gpu():
     torch.manual_seed(0)
     fused = HybridGeometry(hidden_dim=128, max_resolution=64, softplus_impl="fused").cuda()
     fused.load_state_dict(native.state_dict())
-    x = torch.rand(65536, 3, device="cuda") * 1.6 - 0.8
-    results = []
-    for model in (native, fused):
-        sdf, _, grad = model.sdf_and_gradient(x, create_graph=True)
-        loss = sdf.abs().mean() + ((grad.norm(dim=-1) - 1) ** 2).mean()
-        params = torch.autograd.grad(loss, list(model.parameters()), allow_unused=True)
-        results.append((sdf.detach(), grad.detach(), torch.cat([p.reshape(-1) for p in params if p is not None])))
-    (s0, g0, p0), (s1, g1, p1) = results
+    (s0, g0, p0), (s1, g1, p1) = (eikonal_results(model) for model in (native, fused))
     torch.testing.assert_close(s1, s0, rtol=1e-4, atol=1e-5)
     torch.testing.assert_close(g1, g0, rtol=1e-3, atol=1e-4)
     assert float((p1 - p0).norm() / p0.norm()) < 1e-3
+
+
+def test_fused_grid_interpolation_matches_autograd_on_the_gpu():
+    """grid_interpolation=fused (compiled by Triton on CUDA) against autograd: SDF, gradient, eikonal parameter
+    gradients (the table's included)."""
+    from ncsdf.models.hybrid import HybridGeometry
+
+    torch.manual_seed(0)
+    plain = HybridGeometry(hidden_dim=128, max_resolution=64, grid_interpolation="autograd").cuda()
+    fused = HybridGeometry(hidden_dim=128, max_resolution=64, grid_interpolation="fused").cuda()
+    fused.load_state_dict(plain.state_dict())
+    with torch.no_grad():  # a table far from its near-zero init, so its gradients matter
+        for model in (plain, fused):
+            model.grid.table.copy_(torch.linspace(-0.5, 0.5, model.grid.table.numel(), device="cuda").view_as(model.grid.table))
+    (s0, g0, p0), (s1, g1, p1) = (eikonal_results(model) for model in (plain, fused))
+    torch.testing.assert_close(s1, s0, rtol=1e-4, atol=1e-5)
+    torch.testing.assert_close(g1, g0, rtol=1e-3, atol=1e-4)
+    assert float((p1 - p0).norm() / p0.norm()) < 1e-4

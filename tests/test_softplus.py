@@ -112,14 +112,14 @@ def test_unknown_softplus_is_rejected():
 def test_a_failed_compile_is_one_clear_error(monkeypatch):
     from ncsdf.models import softplus
 
-    def broken_compile(fn, dynamic):
+    def broken_compile(fn, dynamic, options):
         def run(*args):
             raise OSError("cc1plus: not found\n(long compiler log)")
         return run
 
     monkeypatch.setattr(softplus.torch, "compile", broken_compile)
     act = FusedSoftplus(BETA)
-    act.kernels = softplus._Kernels(compiled=True)  # fresh, so the patched compiler builds its kernels
+    act.kernels = softplus.kernel_set(compiled=True)  # fresh, so the patched compiler builds its kernels
     with pytest.raises(RuntimeError, match=r"could not build its 'act' kernel \(OSError: cc1plus: not found\).*softplus=native"):
         act(torch.randn(8, requires_grad=True))
 

@@ -19,3 +19,4 @@ feature_dim: 64            # F_g width; our choice
 grid_lr_factor: 10.0       # grid lr = 10 x base lr; our choice
 hidden_precision: ${hidden_precision}
 softplus_impl: ${softplus}
+grid_interpolation: ${grid_interpolation}

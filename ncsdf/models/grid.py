@@ -67,13 +67,15 @@ class GridGeometry(Geometry):
         bound: float = 1.0,
         hidden_precision: str = "fp32",
         softplus_impl: str = "native",
+        grid_interpolation: str = "autograd",
     ) -> None:
         super().__init__()
         if gradient not in ("analytic", "numerical"):
             raise ValueError(f"gradient must be 'analytic' or 'numerical', got {gradient!r}")
         self.feature_dim = feature_dim
         self.grid_lr_factor = grid_lr_factor
-        self.encoding = MultiResGrid(num_levels, features_per_level, min_resolution, max_resolution, log2_hashmap_size, bound)
+        self.encoding = MultiResGrid(num_levels, features_per_level, min_resolution, max_resolution, log2_hashmap_size, bound,
+                                     interpolation=grid_interpolation)
         self.decoder = SDFMLP(
             in_dim=3 + self.encoding.out_dim,
             out_dim=1 + feature_dim,

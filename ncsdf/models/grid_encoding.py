@@ -7,6 +7,9 @@ on CPU and GPU alike, which `F.grid_sample` does not (no double backward for 3D)
 Storage per level, instant-NGP style: a level whose (res+1)^3 corners fit in `2**log2_hashmap_size`
 rows is stored densely (one row per corner, no collisions); a finer level is hashed into that many
 rows. A large `log2_hashmap_size` therefore gives pure dense grids.
+
+`interpolation`: "autograd" differentiates the plain expression; "fused" (ncsdf/models/grid_interpolation.py)
+computes the same values and derivatives with its own fused kernels, and the corner rows in one compiled loop.
 """
 
 from __future__ import annotations
@@ -15,6 +18,9 @@ import math
 
 import torch
 from torch import nn
+
+from ncsdf.models.grid_interpolation import check_grid_interpolation, interpolate
+from ncsdf.utils.kernels import KernelSet
 
 _PRIMES = (1, 2654435761, 805459861)  # instant-NGP spatial hash primes (first one 1: coherent x)
 _CORNERS = torch.tensor([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], dtype=torch.long)
@@ -36,6 +42,24 @@ def level_resolutions(num_levels: int, min_resolution: int, max_resolution: int)
     return [int(round(min_resolution * growth**i)) for i in range(num_levels)]
 
 
+def corner_rows(base: torch.Tensor, stride: torch.Tensor, corner_offset: torch.Tensor, corner_steps: torch.Tensor,
+                primes: torch.Tensor, mask: torch.Tensor, hashed: torch.Tensor, offset: torch.Tensor,
+                any_hashed: bool) -> torch.Tensor:
+    """Lower cell corners (N, L, 3) -> table rows of the cell's 8 corners (N, L, 8): `MultiResGrid.corner_index`
+    with the grid's buffers as arguments, so that the fused path can compile it into one loop."""
+    dense = (base * stride).sum(-1)[..., None] + corner_offset  # (N, L, 8)
+    if any_hashed:
+        h = (base[..., None] + corner_steps) * primes[:, None]  # (N, L, 3, 2)
+        h = h[..., 0, :, None, None] ^ h[..., 1, None, :, None] ^ h[..., 2, None, None, :]
+        h = h.reshape(*base.shape[:-1], 8) & mask[:, None]
+        dense = torch.where(hashed[:, None], h, dense)
+    return dense + offset[:, None]
+
+
+_CORNER_ROWS = KernelSet({"corner_rows": corner_rows}, compiled=True, switch="grid_interpolation=fused",
+                         fallback="grid_interpolation=autograd (the same values, plain autograd)")
+
+
 class MultiResGrid(nn.Module):
     """x in [-bound, bound]^3 -> concatenated trilinear features of all levels (..., L * C)."""
 
@@ -48,8 +72,10 @@ class MultiResGrid(nn.Module):
         log2_hashmap_size: int = 19,
         bound: float = 1.0,
         init_std: float = 1e-4,
+        interpolation: str = "autograd",
     ) -> None:
         super().__init__()
+        self.interpolation = check_grid_interpolation(interpolation)
         self.num_levels = num_levels
         self.features_per_level = features_per_level
         self.bound = bound
@@ -87,23 +113,24 @@ class MultiResGrid(nn.Module):
         return [2.0 * self.bound / r for r in self.resolutions]
 
     def corner_index(self, base: torch.Tensor) -> torch.Tensor:
-        """Lower cell corners (N, L, 3) -> table rows of the cell's 8 corners (N, L, 8)."""
-        dense = (base * self._stride).sum(-1)[..., None] + self._corner_offset  # (N, L, 8)
-        if self._any_hashed:
-            h = (base[..., None] + self._corners_t) * self._primes[:, None]  # (N, L, 3, 2)
-            h = h[..., 0, :, None, None] ^ h[..., 1, None, :, None] ^ h[..., 2, None, None, :]
-            h = h.reshape(*base.shape[:-1], 8) & self._mask[:, None]
-            dense = torch.where(self._hashed[:, None], h, dense)
-        return dense + self._offset[:, None]
+        """Lower cell corners (N, L, 3) -> table rows of the cell's 8 corners (N, L, 8) (compiled when fused)."""
+        index = _CORNER_ROWS["corner_rows"] if self.interpolation == "fused" else corner_rows
+        return index(base, self._stride, self._corner_offset, self._corners_t, self._primes, self._mask,
+                     self._hashed, self._offset, self._any_hashed)
+
+    def cell_positions(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """x (N, 3) -> the position inside each level's cell, frac in [0, 1] (N, L, 3), which carries the
+        gradient w.r.t. x, and the table rows of the cell's 8 corners (N, L, 8)."""
+        u = ((x / self.bound).clamp(-1.0, 1.0) + 1.0) * 0.5  # [0, 1]
+        pos = u[:, None, :] * self._res[:, None]  # (N, L, 3) in cell units
+        base = torch.minimum(pos.detach().floor(), self._res[:, None] - 1.0)
+        return pos - base, self.corner_index(base.long())
 
     def cells(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """x (N, 3) -> per-axis linear weights [1 - frac, frac] (N, L, 3, 2), which carry the gradient
         w.r.t. x, and the table rows of each level's 8 cell corners (N, L, 8)."""
-        u = ((x / self.bound).clamp(-1.0, 1.0) + 1.0) * 0.5  # [0, 1]
-        pos = u[:, None, :] * self._res[:, None]  # (N, L, 3) in cell units
-        base = torch.minimum(pos.detach().floor(), self._res[:, None] - 1.0)
-        frac = pos - base
-        return torch.stack([1.0 - frac, frac], dim=-1), self.corner_index(base.long())
+        frac, rows = self.cell_positions(x)
+        return torch.stack([1.0 - frac, frac], dim=-1), rows
 
     def corner_values(self, rows: torch.Tensor) -> torch.Tensor:
         """Table rows (N, L, 8) -> their features (N * L, 8, C)."""
@@ -112,6 +139,10 @@ class MultiResGrid(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         shape = x.shape[:-1]
+        if self.interpolation == "fused":
+            frac, rows = self.cell_positions(x.reshape(-1, 3))
+            feat = interpolate(self.table, frac.reshape(-1, 3), rows.reshape(-1, 8))
+            return feat.reshape(*shape, self.out_dim)
         wa, rows = self.cells(x.reshape(-1, 3))
         w = corner_weights(wa)  # (N, L, 8)
         feat = torch.bmm(w.reshape(-1, 1, 8), self.corner_values(rows))  # weighted corner sum; bmm beats mul+sum on CPU

@@ -42,6 +42,7 @@ class HybridGeometry(Geometry):
         bound: float = 1.0,
         hidden_precision: str = "fp32",
         softplus_impl: str = "native",
+        grid_interpolation: str = "autograd",
     ) -> None:
         super().__init__()
         self.feature_dim = feature_dim
@@ -59,7 +60,8 @@ class HybridGeometry(Geometry):
             hidden_precision=hidden_precision,
             softplus_impl=softplus_impl,
         )
-        self.grid = MultiResGrid(num_levels, features_per_level, min_resolution, max_resolution, log2_hashmap_size, bound)
+        self.grid = MultiResGrid(num_levels, features_per_level, min_resolution, max_resolution, log2_hashmap_size, bound,
+                                  interpolation=grid_interpolation)
         # Softplus: smooth second derivatives for the eikonal loss.
         self.decoder = MLP(1 + smooth_dim + self.grid.out_dim, decoder_hidden_dim, decoder_layers, 1 + feature_dim,
                            activation=softplus_factory(softplus_beta, softplus_impl, check_precision(hidden_precision)),

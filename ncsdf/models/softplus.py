@@ -31,6 +31,7 @@ import torch
 from torch import nn
 
 from ncsdf.utils.hardware import kernel_compiler
+from ncsdf.utils.kernels import KernelSet
 
 SOFTPLUS_IMPLS = ("native", "fused", "auto")
 THRESHOLD = 20.0  # nn.Softplus's: linear above beta * z > 20
@@ -62,41 +63,16 @@ def _gate_backward(grad_out: torch.Tensor, grad: torch.Tensor, z: torch.Tensor,
     return d_grad.to(grad.dtype), d_z.to(z.dtype)
 
 
-def _compiled(name: str, fn: Callable) -> Callable:
-    """fn compiled by torch.compile; a failure to build it is one error that names the way out."""
-    compiled = torch.compile(fn, dynamic=True)
-
-    def call(*args):
-        try:
-            return compiled(*args)
-        except Exception as error:  # the compiler's own errors are long; say what failed and what to do
-            raise RuntimeError(
-                f"softplus=fused: torch.compile could not build its {name!r} kernel ({type(error).__name__}: "
-                f"{str(error).splitlines()[0] if str(error) else ''}). It needs a C++ compiler on CPU or Triton on "
-                "CUDA; use softplus=native (the same values, eager)."
-            ) from error
-
-    return call
+_SOURCES = {"act": _softplus, "gate": _gate, "gate_backward": _gate_backward}
 
 
-class _Kernels:
-    """The three elementwise kernels, eager or compiled once per process (compilation is lazy)."""
-
-    def __init__(self, compiled: bool) -> None:
-        self.compiled = compiled
-        self._fns: dict[str, Callable] | None = None
-
-    def get(self) -> dict[str, Callable]:
-        if self._fns is None:
-            fns = {"act": _softplus, "gate": _gate, "gate_backward": _gate_backward}
-            if self.compiled:
-                fns = {name: _compiled(name, fn) for name, fn in fns.items()}
-            self._fns = fns
-        return self._fns
+def kernel_set(compiled: bool) -> KernelSet:
+    """The three elementwise kernels, eager or compiled."""
+    return KernelSet(_SOURCES, compiled, switch="softplus=fused", fallback="softplus=native (the same values, eager)")
 
 
-_EAGER = _Kernels(compiled=False)
-_COMPILED = _Kernels(compiled=True)
+_EAGER = kernel_set(compiled=False)
+_COMPILED = kernel_set(compiled=True)
 
 
 class _Gate(torch.autograd.Function):
@@ -106,12 +82,12 @@ class _Gate(torch.autograd.Function):
     def forward(ctx, grad, z, beta, kernels):
         ctx.save_for_backward(grad, z)
         ctx.beta, ctx.kernels = beta, kernels
-        return kernels.get()["gate"](grad, z, beta)
+        return kernels["gate"](grad, z, beta)
 
     @staticmethod
     def backward(ctx, grad_out):
         grad, z = ctx.saved_tensors
-        d_grad, d_z = ctx.kernels.get()["gate_backward"](grad_out, grad, z, ctx.beta)
+        d_grad, d_z = ctx.kernels["gate_backward"](grad_out, grad, z, ctx.beta)
         return d_grad, d_z, None, None
 
 
@@ -120,7 +96,7 @@ class _Softplus(torch.autograd.Function):
     def forward(ctx, z, beta, kernels, out_dtype):
         ctx.save_for_backward(z)
         ctx.beta, ctx.kernels = beta, kernels
-        return kernels.get()["act"](z, beta, out_dtype)
+        return kernels["act"](z, beta, out_dtype)
 
     @staticmethod
     def backward(ctx, grad):
