@@ -19,11 +19,17 @@ import math
 import torch
 from torch import nn
 
-from ncsdf.models.grid_interpolation import check_grid_interpolation, interpolate
+from ncsdf.models.grid_interpolation import (
+    CORNER_OFFSETS,
+    FALLBACK,
+    SWITCH,
+    check_grid_interpolation,
+    interpolate,
+)
 from ncsdf.utils.kernels import KernelSet
 
 _PRIMES = (1, 2654435761, 805459861)  # instant-NGP spatial hash primes (first one 1: coherent x)
-_CORNERS = torch.tensor([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], dtype=torch.long)
+_CORNERS = torch.tensor(CORNER_OFFSETS, dtype=torch.long)
 
 
 def corner_weights(wa: torch.Tensor) -> torch.Tensor:
@@ -56,8 +62,7 @@ def corner_rows(base: torch.Tensor, stride: torch.Tensor, corner_offset: torch.T
     return dense + offset[:, None]
 
 
-_CORNER_ROWS = KernelSet({"corner_rows": corner_rows}, compiled=True, switch="grid_interpolation=fused",
-                         fallback="grid_interpolation=autograd (the same values, plain autograd)")
+_CORNER_ROWS = KernelSet({"corner_rows": corner_rows}, compiled=True, switch=SWITCH, fallback=FALLBACK)
 
 
 class MultiResGrid(nn.Module):

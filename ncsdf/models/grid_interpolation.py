@@ -27,12 +27,14 @@ import torch
 from ncsdf.utils.kernels import KernelSet
 
 GRID_INTERPOLATIONS = ("autograd", "fused")
-_CORNER_BITS = [(i, j, k) for i in (0, 1) for j in (0, 1) for k in (0, 1)]  # MultiResGrid's corner order
+# The cell's 8 corners as (x, y, z) offsets, x-major: the order of the table rows and weights, here and in MultiResGrid.
+CORNER_OFFSETS = [(i, j, k) for i in (0, 1) for j in (0, 1) for k in (0, 1)]
+SWITCH, FALLBACK = "grid_interpolation=fused", "grid_interpolation=autograd (the same values, plain autograd)"
 
 
 def _products(fx, fy, fz) -> list[torch.Tensor]:
     """Per-axis factor pairs (lo, hi), each (M, 1) or a number -> the 8 corners' products."""
-    return [fx[i] * fy[j] * fz[k] for i, j, k in _CORNER_BITS]
+    return [fx[i] * fy[j] * fz[k] for i, j, k in CORNER_OFFSETS]
 
 
 def _axes(frac: torch.Tensor) -> list[tuple[torch.Tensor, torch.Tensor]]:
@@ -128,8 +130,7 @@ _ONE_THREAD = {"cpp.threads": 1}  # the scatter-adds: deterministic, in scatter_
 
 def kernel_set(compiled: bool) -> KernelSet:
     """The interpolation's kernels, eager or compiled."""
-    return KernelSet(_SOURCES, compiled, switch="grid_interpolation=fused",
-                     fallback="grid_interpolation=autograd (the same values, plain autograd)",
+    return KernelSet(_SOURCES, compiled, switch=SWITCH, fallback=FALLBACK,
                      options={"table_gradient": _ONE_THREAD, "directional_table_gradient": _ONE_THREAD})
 
 
