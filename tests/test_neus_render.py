@@ -2,7 +2,7 @@ import math
 
 import torch
 
-from ncsdf.render.neus import composite, compositing_weights, neus_alpha, sample_pdf
+from ncsdf.render.neus import composite, compositing_weights, neus_alpha, sample_pdf, upsample_weights
 from ncsdf.render.volume import SamplingConfig, coarse_z, hierarchical_z
 
 
@@ -58,3 +58,39 @@ def test_hierarchical_samples_cluster_at_the_zero_crossing():
     assert z.shape == (8, 48)
     assert (z[:, 1:] >= z[:, :-1]).all()
     assert ((z - 0.73).abs() < 0.1).sum(-1).min() >= 24
+
+
+def _hierarchical_z_every_round(sdf_fn, rays_o, rays_d, z, cfg):
+    """The plain loop that also evaluates the last round's samples (whose SDF no round reads)."""
+    per_step = cfg.n_importance // cfg.up_sample_steps
+    sdf = sdf_fn(rays_o[:, None, :] + rays_d[:, None, :] * z[..., None])[..., 0]
+    for i in range(cfg.up_sample_steps):
+        weights = upsample_weights(z, sdf, cfg.base_inv_s * 2**i)
+        new_z = sample_pdf(z, weights, per_step, deterministic=True)
+        new_sdf = sdf_fn(rays_o[:, None, :] + rays_d[:, None, :] * new_z[..., None])[..., 0]
+        z, order = torch.sort(torch.cat([z, new_z], dim=-1), dim=-1)
+        sdf = torch.gather(torch.cat([sdf, new_sdf], dim=-1), -1, order)
+    return z
+
+
+def test_hierarchical_z_skips_only_the_unread_last_evaluation():
+    torch.manual_seed(0)
+    rays_o = torch.rand(32, 3) * 0.2
+    rays_d = torch.nn.functional.normalize(torch.randn(32, 3), dim=-1)
+    near, far = torch.zeros(32, 1), torch.full((32, 1), 1.5)
+
+    def sphere(p):  # a sphere of radius 0.5 at the origin, its points counted
+        evaluated.append(p[..., 0].numel())
+        return p.norm(dim=-1, keepdim=True) - 0.5
+
+    for steps, n_importance in [(1, 8), (2, 8), (4, 32)]:
+        cfg = SamplingConfig(n_samples=16, n_importance=n_importance, up_sample_steps=steps)
+        z0 = coarse_z(near, far, 16, False)
+        evaluated = []
+        plain = _hierarchical_z_every_round(sphere, rays_o, rays_d, z0, cfg)
+        plain_points = sum(evaluated)
+        evaluated = []
+        fast = hierarchical_z(sphere, rays_o, rays_d, z0, cfg)
+        assert torch.equal(fast, plain)
+        assert plain_points - sum(evaluated) == 32 * n_importance // steps
+        assert len(evaluated) == steps  # the coarse pass and every round but the last

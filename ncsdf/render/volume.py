@@ -41,7 +41,11 @@ def hierarchical_z(
     z: torch.Tensor,
     cfg: SamplingConfig,
 ) -> torch.Tensor:
-    """NeuS up-sampling: add n_importance samples near the zero crossing, in up_sample_steps rounds."""
+    """NeuS up-sampling: add n_importance samples near the zero crossing, in up_sample_steps rounds.
+
+    The last round's new samples are not evaluated: no later round reads their SDF (as in NeuS's
+    `cat_z_vals(..., last=True)`), which saves one evaluation of n_importance / up_sample_steps points per ray.
+    """
     if cfg.n_importance <= 0 or cfg.up_sample_steps <= 0:
         return z
     per_step = cfg.n_importance // cfg.up_sample_steps
@@ -49,6 +53,8 @@ def hierarchical_z(
     for i in range(cfg.up_sample_steps):
         weights = upsample_weights(z, sdf, cfg.base_inv_s * 2**i)
         new_z = sample_pdf(z, weights, per_step, deterministic=True)
+        if i == cfg.up_sample_steps - 1:
+            return torch.sort(torch.cat([z, new_z], dim=-1), dim=-1)[0]
         new_sdf = sdf_fn(rays_o[:, None, :] + rays_d[:, None, :] * new_z[..., None])[..., 0]
         z, order = torch.sort(torch.cat([z, new_z], dim=-1), dim=-1)
         sdf = torch.gather(torch.cat([sdf, new_sdf], dim=-1), -1, order)
