@@ -10,7 +10,9 @@ separate `step_profile.py` runs rarely resolve them. Here both systems are built
 weights where their parameters match), train on the same batch with the same jitter (one fixed batch, or
 with `--fresh-batches` a new one each turn, as training draws them), and take turns step by step (A B, B A,
 ...), so drift hits both alike. Each step is render + losses + the system's backward + Adam.
-Prints the median ms of each (after `--warmup` turns), B / A and both last losses (equal when the switch
+Each turn first calls `prepare_step`, as training does (schedules; the up-sampling cache's refresh when due).
+Prints the median ms of each (after `--warmup` turns), B / A, the means (the fair figure where work is done every
+k steps: take --steps a multiple of k) and both last losses (equal when the switch
 leaves the values bit-identical: both train from the same weights on the same batch). Positional arguments after the two quoted override lists apply to both.
 """
 
@@ -79,9 +81,10 @@ def main(argv: list[str] | None = None) -> None:
     total = cfg.schedule.max_steps
     batch = dm.training_batch(total // 2, total)
 
-    def step(system, optimizer) -> tuple[float, float]:
+    def step(system, optimizer, turn: int) -> tuple[float, float]:
         torch.manual_seed(1)  # the same stratified jitter for both
         start = time.perf_counter()
+        system.prepare_step(total // 2 + turn, total)  # schedules; the up-sampling cache's refresh, when due
         losses = system.compute_losses(system.render(batch["rays_o"], batch["rays_d"], training=True), batch)
         optimizer.zero_grad(set_to_none=True)
         system.backward(losses["total"])
@@ -95,12 +98,15 @@ def main(argv: list[str] | None = None) -> None:
             batch = dm.training_batch(total // 2 + turn, total)
         order = [("a", system_a, opt_a), ("b", system_b, opt_b)]
         for name, system, optimizer in order if turn % 2 == 0 else order[::-1]:
-            seconds, loss[name] = step(system, optimizer)
+            seconds, loss[name] = step(system, optimizer, turn)
             if turn >= args.warmup:
                 times[name].append(seconds)
     med = {k: statistics.median(v) * 1000 for k, v in times.items()}
+    mean = {k: statistics.mean(v) * 1000 for k, v in times.items()}  # with work done every k steps, the fair figure
     print(json.dumps({"a": a_over, "b": b_over, "common": args.common, "a_ms": round(med["a"]), "b_ms": round(med["b"]),
-                      "b_over_a": round(med["b"] / med["a"], 3), "a_loss_last": loss["a"], "b_loss_last": loss["b"],
+                      "b_over_a": round(med["b"] / med["a"], 3),
+                      "a_mean_ms": round(mean["a"]), "b_mean_ms": round(mean["b"]),
+                      "b_over_a_mean": round(mean["b"] / mean["a"], 3), "a_loss_last": loss["a"], "b_loss_last": loss["b"],
                       "weights_shared": f"{shared}/{len(system_a.state_dict())}",
                       "steps": args.steps, "fresh_batches": args.fresh_batches, "threads": torch.get_num_threads(), "torch": torch.__version__}))
 

@@ -64,9 +64,12 @@ def main(argv: list[str] | None = None) -> None:
     total_steps = cfg.schedule.max_steps
     step_for_sampler = total_steps // 2
 
+    counter = iter(range(step_for_sampler, 10**9))
+
     def step() -> tuple[float, float, float, float]:
         batch = dm.training_batch(step_for_sampler, total_steps)
         t0 = time.perf_counter()
+        system.prepare_step(next(counter), total_steps)  # schedules; the up-sampling cache's refresh, when due
         out = system.render(batch["rays_o"], batch["rays_d"], training=True)
         t1 = time.perf_counter()
         losses = system.compute_losses(out, batch)

@@ -5,6 +5,7 @@ defaults:
   - dataset: synthetic/room   # the bundled synthetic room; analytic/tiny for smoke tests
   - geometry: hybrid          # the paper's full method by default: hybrid + ips + nc=on
   - sampler: ips
+  - upsampling: network     # network | cached: where the NeuS up-sampling reads the SDF (cached: a grid refreshed every 20 steps)
   - nc: "on"
   - density: neus           # neus | volsdf: how SDF values become opacities
   - depth: "off"            # on: MonoSDF's monocular depth loss
@@ -43,6 +44,7 @@ system:
   n_samples: ${schedule.n_samples}
   n_importance: ${schedule.n_importance}
   up_sample_steps: ${schedule.up_sample_steps}
+  upsampling_cache: ${upsampling}   # the upsampling group: null (the network) or an UpsamplingSDFCache
   lambda_n: 0.1            # paper 4.1
   lambda_e: 0.1            # paper 4.1
   normal_error: l1_cos     # L1 + (1 - cos) (paper eq. 14, MonoSDF); angle: the angle in radians (NeuRIS)

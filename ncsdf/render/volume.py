@@ -73,12 +73,15 @@ def render_rays(
     perturb: bool,
     create_graph: bool,
     cos_anneal_ratio: float = 1.0,
+    upsample_sdf: Callable[[torch.Tensor], torch.Tensor] | None = None,
 ) -> dict[str, torch.Tensor]:
     """Render R rays; `density` (ncsdf.models.density) turns SDF values into section opacities. Returns composited rgb, normal (world, unnormalized), depth (ray distance),
-    opacity, the weights, and per-sample tensors (points, dirs, gradients, features) for extra heads."""
+    opacity, the weights, and per-sample tensors (points, dirs, gradients, features) for extra heads.
+    `upsample_sdf` ((N, 3) -> (N, 1)), when given, is what the up-sampling reads instead of `geometry.sdf`
+    (ncsdf.render.sdf_cache); the rendered samples always go through the geometry."""
     num_rays = rays_o.shape[0]
     z = coarse_z(near, far, cfg.n_samples, perturb)
-    z = hierarchical_z(geometry.sdf, rays_o, rays_d, z, cfg)
+    z = hierarchical_z(geometry.sdf if upsample_sdf is None else upsample_sdf, rays_o, rays_d, z, cfg)
     dists = z[..., 1:] - z[..., :-1]
     dists = torch.cat([dists, (far - near) / max(cfg.n_samples, 1)], dim=-1)
     mid_z = z + 0.5 * dists

@@ -33,6 +33,7 @@ from ncsdf.utils.images import depth_to_rgb, log_images, normal_to_rgb, save_png
 
 
 if TYPE_CHECKING:
+    from ncsdf.render.sdf_cache import UpsamplingSDFCache
     from ncsdf.systems.prior_filter import NormalPriorFilter
 
 
@@ -63,6 +64,7 @@ class NeuSSystem(L.LightningModule):
         n_samples: int = 64,
         n_importance: int = 64,
         up_sample_steps: int = 4,
+        upsampling_cache: UpsamplingSDFCache | None = None,
         lambda_n: float = 0.1,
         lambda_e: float = 0.1,
         color_reduction: str = "mean",
@@ -87,11 +89,13 @@ class NeuSSystem(L.LightningModule):
             raise ValueError(f"system.color_reduction must be one of {COLOR_REDUCTIONS}, got {color_reduction!r}")
         if normal_error not in NORMAL_ERRORS:
             raise ValueError(f"system.normal_error must be one of {tuple(NORMAL_ERRORS)}, got {normal_error!r}")
-        self.save_hyperparameters(ignore=["geometry", "color", "density", "compensation", "prior_filter"])
+        self.save_hyperparameters(ignore=["geometry", "color", "density", "compensation", "prior_filter",
+                                          "upsampling_cache"])
         self.geometry = geometry
         self.color = color
         self.density = density
         self.prior_filter = prior_filter
+        self.upsampling_cache = upsampling_cache  # None: the up-sampling reads the network (NeuS)
         self._prior_kept: torch.Tensor | None = None  # fraction of rays whose prior the filter kept (logged)
         self.sampling = SamplingConfig(n_samples=n_samples, n_importance=n_importance, up_sample_steps=up_sample_steps)
         self._nonfinite_in_row = 0
@@ -102,7 +106,9 @@ class NeuSSystem(L.LightningModule):
         return 1.0 if steps <= 0 else min(1.0, self.global_step / steps)
 
     def render(self, rays_o: torch.Tensor, rays_d: torch.Tensor, training: bool) -> dict[str, torch.Tensor]:
+        """Volume-render rays; in training the up-sampling reads `upsampling_cache` when there is one."""
         near, far = near_far_from_box(rays_o, rays_d, min_near=self.hparams.min_near)
+        cached = training and self.upsampling_cache is not None
         return render_rays(
             self.geometry,
             self.color,
@@ -115,6 +121,7 @@ class NeuSSystem(L.LightningModule):
             perturb=training,
             create_graph=training,
             cos_anneal_ratio=self.cos_anneal_ratio() if training else 1.0,
+            upsample_sdf=self.upsampling_cache if cached else None,
         )
 
     @staticmethod
@@ -173,11 +180,18 @@ class NeuSSystem(L.LightningModule):
         """The run length, read from the trainer (`schedule.max_steps`)."""
         return int(self.trainer.max_steps)
 
-    def on_train_batch_start(self, batch, batch_idx: int) -> None:
-        self.geometry.set_progress(self.global_step, self.total_steps)
-        self.density.set_progress(self.global_step, self.total_steps)
+    def prepare_step(self, step: int, total_steps: int) -> None:
+        """What changes from step to step before one trains: the geometry's, density's and prior filter's
+        schedules, and the up-sampling cache's refresh (benchmarks call it as training does)."""
+        self.geometry.set_progress(step, total_steps)
+        self.density.set_progress(step, total_steps)
         if self.prior_filter is not None:
-            self.prior_filter.set_progress(self.global_step, self.total_steps)
+            self.prior_filter.set_progress(step, total_steps)
+        if self.upsampling_cache is not None:
+            self.upsampling_cache.update(step, self.geometry.sdf)
+
+    def on_train_batch_start(self, batch, batch_idx: int) -> None:
+        self.prepare_step(self.global_step, self.total_steps)
 
     def compute_losses(self, out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         hp = self.hparams

@@ -1,0 +1,65 @@
+"""A coarse grid of SDF values, re-evaluated from the network every few steps, read by the NeuS up-sampling."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+
+class UpsamplingSDFCache(nn.Module):
+    """The SDF at the vertices of a `resolution`^3 grid over [-bound, bound]^3, read by trilinear interpolation.
+
+    The up-sampling (`ncsdf.render.volume.hierarchical_z`) only decides where the importance samples go: it takes
+    no gradient, and a coarse SDF a few steps old places them about as well. Reading this grid instead of the
+    network skips the network's no-grad passes over the coarse samples and the rounds' new ones (about 15% of
+    the default step on 2 CPU cores). The rendered samples, the losses and validation still use the network.
+    The grid is re-evaluated from the network every `refresh_every` training steps (`update`), in chunks of
+    `chunk` points; at 40^3 that is 64,000 points, about as many as 6 default steps' up-sampling passes.
+    """
+
+    def __init__(self, resolution: int = 40, refresh_every: int = 20, bound: float = 1.0, chunk: int = 32768) -> None:
+        super().__init__()
+        if resolution < 2 or refresh_every < 1 or bound <= 0 or chunk < 1:
+            raise ValueError(
+                "system.upsampling_cache: resolution must be >= 2, refresh_every and chunk >= 1 and bound > 0, got "
+                f"resolution={resolution}, refresh_every={refresh_every}, bound={bound}, chunk={chunk}")
+        self.resolution = resolution
+        self.refresh_every = refresh_every
+        self.bound = bound
+        self.chunk = chunk
+        # (1, 1, D, H, W) = values at (z, y, x), the layout grid_sample reads; not saved: rebuilt after a resume
+        self.register_buffer("values", torch.zeros(1, 1, resolution, resolution, resolution), persistent=False)
+        self.refreshed_at: int | None = None
+
+    def vertices(self) -> torch.Tensor:
+        """The grid's vertices (resolution^3, 3), x fastest, in the order of `values`."""
+        axis = torch.linspace(-self.bound, self.bound, self.resolution, device=self.values.device)
+        z, y, x = torch.meshgrid(axis, axis, axis, indexing="ij")
+        return torch.stack([x, y, z], dim=-1).reshape(-1, 3)
+
+    @torch.no_grad()
+    def refresh(self, sdf_fn: Callable[[torch.Tensor], torch.Tensor]) -> None:
+        """Re-evaluate every vertex with `sdf_fn` ((N, 3) -> (N, 1))."""
+        values = torch.cat([sdf_fn(part)[..., 0].float() for part in self.vertices().split(self.chunk)])
+        self.values.copy_(values.reshape(self.values.shape))
+
+    def update(self, step: int, sdf_fn: Callable[[torch.Tensor], torch.Tensor]) -> bool:
+        """Refresh at the first step, every `refresh_every` steps after it, and when `step` goes back (a new fit);
+        True when it refreshed."""
+        last = self.refreshed_at
+        if last is not None and 0 <= step - last < self.refresh_every:
+            return False
+        self.refresh(sdf_fn)
+        self.refreshed_at = step
+        return True
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """The cached SDF at points x (..., 3) -> (..., 1); points outside the box read its border."""
+        if self.refreshed_at is None:
+            raise RuntimeError("UpsamplingSDFCache read before its first refresh: call update(step, sdf_fn) first")
+        grid = (x.detach() / self.bound).reshape(1, -1, 1, 1, 3).to(self.values.dtype)
+        out = F.grid_sample(self.values, grid, mode="bilinear", padding_mode="border", align_corners=True)
+        return out.reshape(*x.shape[:-1], 1).to(x.dtype)

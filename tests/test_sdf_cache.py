@@ -1,0 +1,141 @@
+"""The up-sampling's SDF cache (ncsdf/render/sdf_cache.py): values, refresh schedule, samples, and a fit."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+import trimesh
+
+from ncsdf.render.rays import near_far_from_box
+from ncsdf.render.sdf_cache import UpsamplingSDFCache
+from ncsdf.render.volume import SamplingConfig, coarse_z, hierarchical_z
+from tests.conftest import compose_config
+
+
+def plane(p: torch.Tensor) -> torch.Tensor:
+    return (p @ torch.tensor([0.3, -0.5, 0.8]) - 0.1)[..., None]
+
+
+def sphere(p: torch.Tensor) -> torch.Tensor:
+    return p.norm(dim=-1, keepdim=True) - 0.5
+
+
+def test_an_affine_sdf_is_read_back_exactly_and_a_sphere_within_the_interpolation_error():
+    torch.manual_seed(0)
+    points = torch.rand(4096, 3) * 2 - 1
+    cache = UpsamplingSDFCache(resolution=17)
+    cache.update(0, plane)
+    torch.testing.assert_close(cache(points), plane(points), atol=1e-5, rtol=0)  # trilinear is exact on planes
+
+    cache = UpsamplingSDFCache(resolution=48)
+    cache.update(0, sphere)
+    h = 2.0 / 47
+    near_surface = points[(sphere(points)[:, 0].abs() < 0.1)]
+    error = (cache(near_surface) - sphere(near_surface)).abs().max()
+    assert error < h**2 / 0.4 * 3 / 8 + 1e-6  # trilinear error bound: (h^2 / 8) * sum of curvatures (3 / r)
+    assert error > 0  # curved: not read back exactly
+
+
+def test_points_outside_the_box_read_its_border_and_keep_their_shape():
+    cache = UpsamplingSDFCache(resolution=9)
+    cache.update(0, plane)
+    outside = torch.tensor([[[3.0, 0.2, -0.4]], [[0.1, -7.0, 0.9]]])
+    assert cache(outside).shape == (2, 1, 1)
+    torch.testing.assert_close(cache(outside), plane(outside.clamp(-1, 1)), atol=1e-5, rtol=0)
+
+
+def test_the_grid_is_refreshed_every_refresh_every_steps_and_when_a_fit_starts_again():
+    calls = []
+
+    def counted(p):
+        calls.append(p.shape[0])
+        return sphere(p)
+
+    cache = UpsamplingSDFCache(resolution=10, refresh_every=5, chunk=300)
+    refreshed = [step for step in [0, 1, 4, 5, 6, 9, 10, 12, 0, 3] if cache.update(step, counted)]
+    assert refreshed == [0, 5, 10, 0]
+    assert sum(calls) == 4 * 1000 and max(calls) == 300  # every vertex, in chunks
+
+
+def test_reading_before_the_first_refresh_and_bad_settings_raise():
+    with pytest.raises(RuntimeError, match="before its first refresh"):
+        UpsamplingSDFCache(resolution=8)(torch.zeros(1, 3))
+    with pytest.raises(ValueError, match="resolution must be >= 2"):
+        UpsamplingSDFCache(resolution=1)
+
+
+def test_samples_placed_from_the_cache_are_those_placed_from_the_network():
+    torch.manual_seed(0)
+    rays_o = torch.rand(256, 3) * 0.4 - 0.2  # inside a room-like inside-out sphere: free space, SDF > 0
+
+    def room(p):
+        return -sphere(p)
+
+    rays_d = torch.nn.functional.normalize(torch.randn(256, 3), dim=-1)
+    near, far = near_far_from_box(rays_o, rays_d)
+    cfg = SamplingConfig(n_samples=16, n_importance=8, up_sample_steps=2)
+    z0 = coarse_z(near, far, 16, False)
+    exact = hierarchical_z(room, rays_o, rays_d, z0, cfg)
+    b = (rays_o * rays_d).sum(-1)
+    crossing = -b + (b**2 - rays_o.norm(dim=-1) ** 2 + 0.25).sqrt()  # each ray meets the wall once
+    differences = []
+    for resolution in (48, 96):
+        cache = UpsamplingSDFCache(resolution=resolution)
+        cache.update(0, room)
+        cached = hierarchical_z(cache, rays_o, rays_d, z0, cfg)
+        for z in (exact, cached):  # 7 of the 24 samples within 5 cm of the wall on every ray (coarse: 1.3 on average)
+            assert ((z - crossing[:, None]).abs() < 0.05).sum(-1).min() >= 7
+        differences.append((cached - exact).abs().max())
+    assert differences[0] < 0.01 and differences[1] < differences[0] / 3  # second order in the cell size
+
+
+def test_training_reads_the_cache_and_validation_the_network():
+    from hydra.utils import instantiate
+
+    cfg = compose_config(["dataset=analytic/tiny", "geometry=hybrid", "sampler=random", "nc=off", "size=tiny",
+                          "schedule=smoke", "upsampling=cached", "upsampling.resolution=12"])
+    system = instantiate(cfg.system)
+    assert isinstance(system.upsampling_cache, UpsamplingSDFCache)
+    points_read = []
+    network_sdf = system.geometry.sdf
+    system.geometry.sdf = lambda x: (points_read.append(x[..., 0].numel()), network_sdf(x))[1]
+    system.upsampling_cache.update(0, system.geometry.sdf)
+    assert points_read == [12**3]
+    rays_o = torch.zeros(64, 3)
+    rays_d = torch.nn.functional.normalize(torch.randn(64, 3), dim=-1)
+    points_read.clear()
+    system.render(rays_o, rays_d, training=True)
+    assert points_read == []  # the up-sampling read the cache; the rendered samples go through forward()
+    system.render(rays_o, rays_d, training=False)
+    sampling = system.sampling  # validation: the network's coarse pass and its rounds but the last
+    assert points_read == [64 * sampling.n_samples, 64 * sampling.n_importance // sampling.up_sample_steps]
+
+
+def test_the_default_up_sampling_reads_the_network():
+    from hydra.utils import instantiate
+
+    cfg = compose_config(["dataset=analytic/tiny", "geometry=mlp", "sampler=random", "nc=off", "size=tiny",
+                          "schedule=smoke"])
+    assert cfg.upsampling is None and instantiate(cfg.system).upsampling_cache is None
+
+
+def test_a_fit_with_the_cache_lowers_loss_and_writes_a_mesh_near_the_truth(tiny_cfg):
+    from ncsdf.data.analytic import AnalyticRoom
+    from ncsdf.train import run
+    from tests.test_end_to_end import read_losses
+
+    cfg = tiny_cfg(["upsampling=cached", "upsampling.refresh_every=10", "schedule.max_steps=400",
+                    "schedule.val_every=400", "schedule.mesh_resolution=80", "system.lr=3e-3"])
+    run(cfg)
+    run_dir = Path(cfg.run_dir)
+    losses = read_losses(run_dir)
+    assert np.mean(losses[-3:]) < 0.6 * np.mean(losses[:3])
+    assert "UpsamplingSDFCache" in (run_dir / "config_resolved.yaml").read_text()
+    mesh = trimesh.load(run_dir / "mesh.ply")
+    room = AnalyticRoom()
+    inside = np.all(np.abs(mesh.vertices) < np.asarray(room.room_half) + 0.1, axis=1)
+    distance = np.abs(room.sdf(mesh.vertices[inside]))
+    assert inside.mean() > 0.5 and distance.mean() < 0.05 * 2 * max(room.room_half)
