@@ -86,9 +86,14 @@ def test_benchmarks_run_on_a_finished_run(finished_run, tmp_path, capsys):
     load_benchmark("fscore_vs_time").main([run_arg, "--out", str(tmp_path / "f.png")])
     load_benchmark("cross_section").main([run_arg, "--z", "0.0", "--out", str(tmp_path / "c.png")])
     load_benchmark("step_profile").main(["--run", run_arg, "--steps", "1", "--warmup", "0", "--val-chunks", "1024"])
+    load_benchmark("upsampling_speed").main(["--run", run_arg, "--turns", "1", "--warmup", "0",
+                                             "upsampling.resolution=8", "upsampling.refresh_every=4"])
     load_benchmark("eval_speed").main(["--run", run_arg, "--repeats", "1"])
     rows = json_lines(capsys.readouterr().out)
     evaluation = rows.pop()
+    upsampling = rows.pop()
+    assert upsampling["resolution"] == 8 and upsampling["refresh_every"] == 4 and upsampling["run"] == run_arg
+    assert upsampling["network_ms"] > 0 and upsampling["cache_ms"] > 0 and upsampling["refresh_ms"] > 0
     assert evaluation["protocol"] == "visibility" and evaluation["fscore"] == evaluation["fscore_in_metrics_json"]
     normal = rows[0]
     assert normal["views"] == 2 and normal["prior_vs_gt_deg"] < 0.05  # the tiny room's priors are exact (float32 acos)
@@ -136,6 +141,14 @@ def test_step_ab_benchmark_alternates_two_configs(capsys):
     with pytest.raises(SystemExit, match="same data and schedule"):
         load_benchmark("step_ab").main(["", "schedule.rays_per_batch=64"] + common)
     assert changed["a_loss_last"] != changed["b_loss_last"]
+
+
+def test_step_ab_benchmark_refreshes_the_up_sampling_cache_and_reports_means(capsys):
+    common = ["dataset=analytic/tiny", "size=tiny", "schedule=smoke", "--steps", "3", "--warmup", "0"]
+    load_benchmark("step_ab").main(["", "upsampling=cached upsampling.resolution=8 upsampling.refresh_every=2"] + common)
+    (row,) = json_lines(capsys.readouterr().out)
+    assert row["a_mean_ms"] > 0 and row["b_mean_ms"] > 0 and row["b_over_a_mean"] > 0
+    assert row["a_loss_last"] != row["b_loss_last"]  # B's samples were placed from its (refreshed) cache
 
 
 def test_memory_growth_benchmark_reports_each_interval():

@@ -32,7 +32,8 @@ class UpsamplingSDFCache(nn.Module):
         self.chunk = chunk
         # (1, 1, D, H, W) = values at (z, y, x), the layout grid_sample reads; not saved: rebuilt after a resume
         self.register_buffer("values", torch.zeros(1, 1, resolution, resolution, resolution), persistent=False)
-        self.refreshed_at: int | None = None
+        self.refreshed_at: int | None = None  # the training step of the last `update` that refreshed
+        self.filled = False
 
     def vertices(self) -> torch.Tensor:
         """The grid's vertices (resolution^3, 3), x fastest, in the order of `values`."""
@@ -45,6 +46,7 @@ class UpsamplingSDFCache(nn.Module):
         """Re-evaluate every vertex with `sdf_fn` ((N, 3) -> (N, 1))."""
         values = torch.cat([sdf_fn(part)[..., 0].float() for part in self.vertices().split(self.chunk)])
         self.values.copy_(values.reshape(self.values.shape))
+        self.filled = True
 
     def update(self, step: int, sdf_fn: Callable[[torch.Tensor], torch.Tensor]) -> bool:
         """Refresh at the first step, every `refresh_every` steps after it, and when `step` goes back (a new fit);
@@ -58,7 +60,7 @@ class UpsamplingSDFCache(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """The cached SDF at points x (..., 3) -> (..., 1); points outside the box read its border."""
-        if self.refreshed_at is None:
+        if not self.filled:
             raise RuntimeError("UpsamplingSDFCache read before its first refresh: call update(step, sdf_fn) first")
         grid = (x.detach() / self.bound).reshape(1, -1, 1, 1, 3).to(self.values.dtype)
         out = F.grid_sample(self.values, grid, mode="bilinear", padding_mode="border", align_corners=True)
