@@ -1,12 +1,14 @@
 """Median milliseconds per training iteration (render + losses + backward + Adam step) and rays per second.
 
     python benchmarks/train_speed.py                       # the default method at the paper schedule, 1024 rays
-    python benchmarks/train_speed.py geometry=mlp sampler=random nc=off --rays 512 --steps 4 --warmup 1   # equal work
+    python benchmarks/train_speed.py geometry=mlp sampler=random nc=off upsampling=network --rays 512 --steps 4 --warmup 1   # equal work
     python benchmarks/train_speed.py --rows all hidden_precision=bf16                                    # every row
     python benchmarks/train_speed.py ... hidden_precision=bf16 softplus=fused   # the fast paths (the default where the hardware has them)
-    python benchmarks/train_speed.py ... hidden_precision=fp32 softplus=native  # the exact path
+    python benchmarks/train_speed.py ... compute=exact                          # the exact path (and the up-sampling from the network)
 
-Any Hydra override of conf/ is accepted; the dataset defaults to the tiny analytic room so the
+The equal-work comparison with NeuS's code needs `upsampling=network` (or `compute=exact`): the default
+`upsampling=cached` skips the network's no-grad up-sampling passes, with a refresh every 20 steps that only
+`mean_ms` over a multiple of 20 timed steps includes. Any Hydra override of conf/ is accepted; the dataset defaults to the tiny analytic room so the
 number measures the model, not data loading. Prints the device, the config and the median.
 """
 
@@ -86,7 +88,10 @@ def time_config(overrides: list[str], steps: int, warmup: int) -> dict:
         "samples_per_ray": cfg.schedule.n_samples + cfg.schedule.n_importance,
         "hidden_precision": cfg.hidden_precision,
         "softplus": cfg.softplus,
+        "upsampling": "network" if cfg.upsampling is None else
+                      f"cached {cfg.upsampling.resolution}^3 every {cfg.upsampling.refresh_every} steps",
         "median_ms": round(median, 1),
+        "mean_ms": round(statistics.mean(ms), 1),  # with the cache's refreshes (every k steps), the fair figure
         "min_ms": round(min(ms), 1),
         "max_ms": round(max(ms), 1),
         "rays_per_s": round(cfg.schedule.rays_per_batch / (median / 1000.0)),

@@ -5,7 +5,7 @@ defaults:
   - dataset: synthetic/room   # the bundled synthetic room; analytic/tiny for smoke tests
   - geometry: hybrid          # the paper's full method by default: hybrid + ips + nc=on
   - sampler: ips
-  - upsampling: network     # network | cached: where the NeuS up-sampling reads the SDF (cached: a grid refreshed every 20 steps)
+  - upsampling: cached      # cached: the NeuS up-sampling reads a 40^3 SDF grid refreshed every 20 steps | network (NeuS)
   - nc: "on"
   - density: neus           # neus | volsdf: how SDF values become opacities
   - depth: "off"            # on: MonoSDF's monocular depth loss
@@ -15,6 +15,7 @@ defaults:
   - schedule: quick          # how long: steps, rays, samples (schedule=paper selects size=paper)
   - logger: csv
   - trainer: default        # Lightning Trainer arguments; trainer=ddp trainer.devices=N: N processes (conf/trainer/ddp.yaml)
+  - compute: fast           # fast: the settings below and upsampling=cached | exact: the plain computation in one override
 
 seed: 0
 hidden_precision: auto   # auto: bf16 where bf16 matmuls are native (AMX / AVX512-BF16 CPUs, GPUs), else fp32 | fp32 (exact) | bf16: hidden layers of every MLP under bf16 autocast

@@ -30,6 +30,8 @@ class DeviceCheck(L.Callback):
                 assert value.device.type == "cuda", f"batch[{key!r}] is on {value.device}"
         for name, param in pl_module.named_parameters():
             assert param.device.type == "cuda", f"{name} is on {param.device}"
+        for name, buffer in pl_module.named_buffers():  # the up-sampling cache's grid among them
+            assert buffer.device.type == "cuda", f"buffer {name} is on {buffer.device}"
         self.steps += 1
 
 
@@ -108,3 +110,25 @@ def test_fused_grid_interpolation_matches_autograd_on_the_gpu():
     torch.testing.assert_close(s1, s0, rtol=1e-4, atol=1e-5)
     torch.testing.assert_close(g1, g0, rtol=1e-3, atol=1e-4)
     assert float((p1 - p0).norm() / p0.norm()) < 1e-4
+
+
+def test_the_up_sampling_cache_places_the_same_samples_on_the_gpu():
+    from ncsdf.render.rays import near_far_from_box
+    from ncsdf.render.sdf_cache import UpsamplingSDFCache
+    from ncsdf.render.volume import SamplingConfig, coarse_z, hierarchical_z
+
+    def room(p):
+        return 0.5 - p.norm(dim=-1, keepdim=True)
+
+    torch.manual_seed(0)
+    rays_o = torch.rand(512, 3) * 0.4 - 0.2
+    rays_d = torch.nn.functional.normalize(torch.randn(512, 3), dim=-1)
+    cfg = SamplingConfig(n_samples=16, n_importance=8, up_sample_steps=2)
+    samples = {}
+    for device in ("cpu", "cuda"):
+        o, d = rays_o.to(device), rays_d.to(device)
+        cache = UpsamplingSDFCache(resolution=40).to(device)
+        cache.update(0, room)
+        assert cache.values.device.type == device
+        samples[device] = hierarchical_z(cache, o, d, coarse_z(*near_far_from_box(o, d), 16, False), cfg).cpu()
+    torch.testing.assert_close(samples["cuda"], samples["cpu"], atol=1e-4, rtol=0)

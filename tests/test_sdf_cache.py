@@ -114,12 +114,17 @@ def test_training_reads_the_cache_and_validation_the_network():
     assert points_read == [64 * sampling.n_samples, 64 * sampling.n_importance // sampling.up_sample_steps]
 
 
-def test_the_default_up_sampling_reads_the_network():
+def test_the_default_reads_the_cache_and_network_or_exact_the_network():
     from hydra.utils import instantiate
 
-    cfg = compose_config(["dataset=analytic/tiny", "geometry=mlp", "sampler=random", "nc=off", "size=tiny",
-                          "schedule=smoke"])
-    assert cfg.upsampling is None and instantiate(cfg.system).upsampling_cache is None
+    base = ["dataset=analytic/tiny", "geometry=mlp", "sampler=random", "nc=off", "size=tiny", "schedule=smoke"]
+    system = instantiate(compose_config(base).system)
+    assert isinstance(system.upsampling_cache, UpsamplingSDFCache) and not system.upsampling_cache.filled
+    system.render(torch.zeros(8, 3), torch.nn.functional.normalize(torch.randn(8, 3), dim=-1), training=True)
+    assert system.upsampling_cache.filled and system.upsampling_cache.refreshed_at == 0  # filled on first use
+    for override in ("upsampling=network", "compute=exact"):
+        cfg = compose_config(base + [override])
+        assert cfg.upsampling is None and instantiate(cfg.system).upsampling_cache is None
 
 
 def test_a_fit_with_the_cache_lowers_loss_and_writes_a_mesh_near_the_truth(tiny_cfg):

@@ -1,7 +1,7 @@
 # @package _global_
 # The quick schedule up to commit b4d010b: 1200 steps, 16 + 16 samples per ray, two validation passes. The
 # ablation, baseline and investigation tables of docs/results.md were measured with it, in exact fp32:
-# add `hidden_precision=fp32 softplus=native system.fused_adam=false grid_interpolation=autograd` to rerun them as measured.
+# add `compute=exact` (fp32, nn.Softplus, Adam's loop, autograd's grids, the up-sampling from the network) to rerun them as measured.
 defaults:
   - quick
   - _self_

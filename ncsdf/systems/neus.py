@@ -109,6 +109,8 @@ class NeuSSystem(L.LightningModule):
         """Volume-render rays; in training the up-sampling reads `upsampling_cache` when there is one."""
         near, far = near_far_from_box(rays_o, rays_d, min_near=self.hparams.min_near)
         cached = training and self.upsampling_cache is not None
+        if cached and not self.upsampling_cache.filled:  # rendered outside a fit (a notebook, a benchmark)
+            self.upsampling_cache.update(self.global_step, self.geometry.sdf)
         return render_rays(
             self.geometry,
             self.color,

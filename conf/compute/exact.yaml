@@ -1,0 +1,10 @@
+# @package _global_
+# The exact path: fp32 hidden layers, nn.Softplus, the per-parameter Adam loop, autograd's grid interpolation, and
+# the NeuS up-sampling from the network (the paper's computation; the fast paths' departures: docs/method.md).
+defaults:
+  - override /upsampling: network
+hidden_precision: fp32
+softplus: native
+grid_interpolation: autograd
+system:
+  fused_adam: false
