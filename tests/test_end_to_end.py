@@ -27,7 +27,7 @@ def test_tiny_fit_lowers_loss_and_exports_a_mesh_near_the_truth(tiny_cfg):
     first, last = np.mean(losses[:3]), np.mean(losses[-3:])
     assert last < 0.6 * first, f"loss did not fall enough: {first:.4f} -> {last:.4f}"
 
-    assert (run_dir / "config_resolved.yaml").is_file()
+    assert "ncsdf.render.sdf_cache.UpsamplingSDFCache" in (run_dir / "config_resolved.yaml").read_text()  # the default
     assert (run_dir / "checkpoints" / "last.ckpt").is_file()
     assert sorted(p.name for p in (run_dir / "val").glob("step000400_view00_*.png")) == [
         "step000400_view00_depth.png", "step000400_view00_normal_sdf.png", "step000400_view00_rgb.png"]
@@ -41,6 +41,22 @@ def test_tiny_fit_lowers_loss_and_exports_a_mesh_near_the_truth(tiny_cfg):
     assert distance.mean() < 0.05 * room_size, f"mean distance {distance.mean():.3f} m"
     faces_ok = (mesh.face_normals * room.normal(mesh.triangles_center)).sum(1) > 0
     assert faces_ok.mean() > 0.7, "triangles must face free space"
+
+
+def test_a_fit_with_the_network_up_sampling_lowers_loss_and_exports_a_mesh_near_the_truth(tiny_cfg):
+    """NeuS's up-sampling (`upsampling=network`, as in `compute=exact`), the default's alternative."""
+    cfg = tiny_cfg(["upsampling=network", "schedule.max_steps=300", "schedule.val_every=300",
+                    "schedule.mesh_resolution=64", "system.lr=3e-3"])
+    run(cfg)
+    run_dir = Path(cfg.run_dir)
+    losses = read_losses(run_dir)
+    assert np.mean(losses[-3:]) < 0.6 * np.mean(losses[:3])
+    assert "UpsamplingSDFCache" not in (run_dir / "config_resolved.yaml").read_text()
+    mesh = trimesh.load(run_dir / "mesh.ply")
+    room = AnalyticRoom()
+    inside = np.all(np.abs(mesh.vertices) < np.asarray(room.room_half) + 0.1, axis=1)
+    assert inside.mean() > 0.5
+    assert np.abs(room.sdf(mesh.vertices[inside])).mean() < 0.05 * 2 * max(room.room_half)
 
 
 def test_a_run_never_overwrites_an_earlier_run(tiny_cfg, capsys):

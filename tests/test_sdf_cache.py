@@ -1,13 +1,9 @@
-"""The up-sampling's SDF cache (ncsdf/render/sdf_cache.py): values, refresh schedule, samples, and a fit."""
+"""The up-sampling's SDF cache (ncsdf/render/sdf_cache.py): values, refresh schedule, samples, training and validation."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
-import numpy as np
 import pytest
 import torch
-import trimesh
 
 from ncsdf.render.rays import near_far_from_box
 from ncsdf.render.sdf_cache import UpsamplingSDFCache
@@ -125,22 +121,3 @@ def test_the_default_reads_the_cache_and_network_or_exact_the_network():
     for override in ("upsampling=network", "compute=exact"):
         cfg = compose_config(base + [override])
         assert cfg.upsampling is None and instantiate(cfg.system).upsampling_cache is None
-
-
-def test_a_fit_with_the_cache_lowers_loss_and_writes_a_mesh_near_the_truth(tiny_cfg):
-    from ncsdf.data.analytic import AnalyticRoom
-    from ncsdf.train import run
-    from tests.test_end_to_end import read_losses
-
-    cfg = tiny_cfg(["upsampling=cached", "upsampling.refresh_every=10", "schedule.max_steps=400",
-                    "schedule.val_every=400", "schedule.mesh_resolution=80", "system.lr=3e-3"])
-    run(cfg)
-    run_dir = Path(cfg.run_dir)
-    losses = read_losses(run_dir)
-    assert np.mean(losses[-3:]) < 0.6 * np.mean(losses[:3])
-    assert "UpsamplingSDFCache" in (run_dir / "config_resolved.yaml").read_text()
-    mesh = trimesh.load(run_dir / "mesh.ply")
-    room = AnalyticRoom()
-    inside = np.all(np.abs(mesh.vertices) < np.asarray(room.room_half) + 0.1, axis=1)
-    distance = np.abs(room.sdf(mesh.vertices[inside]))
-    assert inside.mean() > 0.5 and distance.mean() < 0.05 * 2 * max(room.room_half)
