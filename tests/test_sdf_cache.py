@@ -43,7 +43,7 @@ def test_points_outside_the_box_read_its_border_and_keep_their_shape():
     torch.testing.assert_close(cache(outside), plane(outside.clamp(-1, 1)), atol=1e-5, rtol=0)
 
 
-def test_the_grid_is_refreshed_every_refresh_every_steps_and_when_a_fit_starts_again():
+def test_the_grid_is_refreshed_every_refresh_every_steps_and_when_a_fit_starts_or_resumes():
     calls = []
 
     def counted(p):
@@ -51,9 +51,11 @@ def test_the_grid_is_refreshed_every_refresh_every_steps_and_when_a_fit_starts_a
         return sphere(p)
 
     cache = UpsamplingSDFCache(resolution=10, refresh_every=5, chunk=300)
-    refreshed = [step for step in [0, 1, 4, 5, 6, 9, 10, 12, 0, 3] if cache.update(step, counted)]
-    assert refreshed == [0, 5, 10, 0]
+    refreshed = [step for step in [0, 1, 4, 5, 5, 6, 9, 10, 12, 0, 3] if cache.update(step, counted)]
+    assert refreshed == [0, 5, 10, 0]  # step 5 twice (two batches of one step): one refresh
     assert sum(calls) == 4 * 1000 and max(calls) == 300  # every vertex, in chunks
+    resumed = UpsamplingSDFCache(resolution=10, refresh_every=5)
+    assert [step for step in range(12, 21) if resumed.update(step, sphere)] == [12, 15, 20]  # empty, then on schedule
 
 
 def test_reading_before_the_first_refresh_and_bad_settings_raise():

@@ -49,10 +49,10 @@ class UpsamplingSDFCache(nn.Module):
         self.filled = True
 
     def update(self, step: int, sdf_fn: Callable[[torch.Tensor], torch.Tensor]) -> bool:
-        """Refresh at the first step, every `refresh_every` steps after it, and when `step` goes back (a new fit);
-        True when it refreshed."""
-        last = self.refreshed_at
-        if last is not None and 0 <= step - last < self.refresh_every:
+        """Refresh when the grid is empty (the first step, a resumed fit) and at every multiple of `refresh_every`
+        (once per step, also where several batches share a step); True when it refreshed. A run resumed at step
+        510 refreshes at 510 and then at 520, 540, ... as the uninterrupted run does."""
+        if self.filled and (step % self.refresh_every != 0 or step == self.refreshed_at):
             return False
         self.refresh(sdf_fn)
         self.refreshed_at = step
