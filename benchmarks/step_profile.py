@@ -16,6 +16,7 @@ A freshly initialised model is faster than a trained one when subnormal floats a
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import statistics
 import time
@@ -64,7 +65,7 @@ def main(argv: list[str] | None = None) -> None:
     total_steps = cfg.schedule.max_steps
     step_for_sampler = total_steps // 2
 
-    counter = iter(range(step_for_sampler, 10**9))
+    counter = itertools.count(step_for_sampler)  # a training step number per timed step, for prepare_step
 
     def step() -> tuple[float, float, float, float]:
         batch = dm.training_batch(step_for_sampler, total_steps)

@@ -53,10 +53,10 @@ def hierarchical_z(
     for i in range(cfg.up_sample_steps):
         weights = upsample_weights(z, sdf, cfg.base_inv_s * 2**i)
         new_z = sample_pdf(z, weights, per_step, deterministic=True)
-        if i == cfg.up_sample_steps - 1:
-            return torch.sort(torch.cat([z, new_z], dim=-1), dim=-1)[0]
-        new_sdf = sdf_fn(rays_o[:, None, :] + rays_d[:, None, :] * new_z[..., None])[..., 0]
         z, order = torch.sort(torch.cat([z, new_z], dim=-1), dim=-1)
+        if i == cfg.up_sample_steps - 1:
+            break
+        new_sdf = sdf_fn(rays_o[:, None, :] + rays_d[:, None, :] * new_z[..., None])[..., 0]
         sdf = torch.gather(torch.cat([sdf, new_sdf], dim=-1), -1, order)
     return z
 
