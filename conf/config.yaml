@@ -45,6 +45,7 @@ system:
   n_samples: ${schedule.n_samples}
   n_importance: ${schedule.n_importance}
   up_sample_steps: ${schedule.up_sample_steps}
+  up_sample_probes: ${schedule.up_sample_probes}
   upsampling_cache: ${upsampling}   # the upsampling group: null (the network) or an UpsamplingSDFCache
   lambda_n: 0.1            # paper 4.1
   lambda_e: 0.1            # paper 4.1

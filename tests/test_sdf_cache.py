@@ -1,4 +1,4 @@
-"""The up-sampling's SDF cache (ncsdf/render/sdf_cache.py): values, refresh schedule, samples, training and validation."""
+"""The up-sampling's SDF cache (ncsdf/render/sdf_cache.py): values, refresh schedule, samples, probes, training and validation."""
 
 from __future__ import annotations
 
@@ -90,7 +90,7 @@ def test_samples_placed_from_the_cache_are_those_placed_from_the_network():
     assert differences[0] < 0.01 and differences[1] < differences[0] / 3  # second order in the cell size
 
 
-def test_training_reads_the_cache_and_validation_the_network():
+def test_training_and_validation_read_the_cache_and_the_network_only_at_the_rendered_samples():
     from hydra.utils import instantiate
 
     cfg = compose_config(["dataset=analytic/tiny", "geometry=hybrid", "sampler=random", "nc=off", "size=tiny",
@@ -108,7 +108,10 @@ def test_training_reads_the_cache_and_validation_the_network():
     system.render(rays_o, rays_d, training=True)
     assert points_read == []  # the up-sampling read the cache; the rendered samples go through forward()
     system.render(rays_o, rays_d, training=False)
-    sampling = system.sampling  # validation: the network's coarse pass and its rounds but the last
+    assert points_read == []  # validation's up-sampling reads the cache as well
+    system.upsampling_cache = None  # upsampling=network: the coarse pass and each round but the last
+    system.render(rays_o, rays_d, training=False)
+    sampling = system.sampling
     assert points_read == [64 * sampling.n_samples, 64 * sampling.n_importance // sampling.up_sample_steps]
 
 
@@ -123,3 +126,66 @@ def test_the_default_reads_the_cache_and_network_or_exact_the_network():
     for override in ("upsampling=network", "compute=exact"):
         cfg = compose_config(base + [override])
         assert cfg.upsampling is None and instantiate(cfg.system).upsampling_cache is None
+
+
+def _room_rays(n: int = 256):
+    torch.manual_seed(0)
+    rays_o = torch.rand(n, 3) * 0.4 - 0.2  # inside an inside-out sphere of radius 0.5: each ray meets the wall once
+    rays_d = torch.nn.functional.normalize(torch.randn(n, 3), dim=-1)
+    b = (rays_o * rays_d).sum(-1)
+    crossing = -b + (b**2 - rays_o.norm(dim=-1) ** 2 + 0.25).sqrt()
+    return rays_o, rays_d, crossing
+
+
+def test_a_probe_at_the_coarse_samples_is_the_plain_up_sampling_and_a_probe_adds_only_importance_samples():
+    rays_o, rays_d, _ = _room_rays()
+    near, far = near_far_from_box(rays_o, rays_d)
+    cfg = SamplingConfig(n_samples=12, n_importance=8, up_sample_steps=2)
+    z0 = coarse_z(near, far, 12, True)
+    plain = hierarchical_z(lambda p: -sphere(p), rays_o, rays_d, z0, cfg)
+    assert torch.equal(hierarchical_z(lambda p: -sphere(p), rays_o, rays_d, z0, cfg, probe_z=z0), plain)
+    probed = hierarchical_z(lambda p: -sphere(p), rays_o, rays_d, z0, cfg, probe_z=coarse_z(near, far, 64, True))
+    assert probed.shape == (256, 20) and bool((probed[:, 1:] >= probed[:, :-1]).all())  # sorted, 12 + 8 per ray
+    assert all(bool(torch.isin(z0[r], probed[r]).all()) for r in range(256))  # every coarse sample is rendered
+
+
+def test_a_dense_probe_of_the_cache_places_the_importance_samples_nearer_the_surface():
+    rays_o, rays_d, crossing = _room_rays()
+    near, far = near_far_from_box(rays_o, rays_d)
+    cfg = SamplingConfig(n_samples=8, n_importance=8, up_sample_steps=2)
+    cache = UpsamplingSDFCache(resolution=40)
+    cache.update(0, lambda p: -sphere(p))
+    z0 = coarse_z(near, far, 8, False)
+    sparse = hierarchical_z(cache, rays_o, rays_d, z0, cfg)
+    dense = hierarchical_z(cache, rays_o, rays_d, z0, cfg, probe_z=coarse_z(near, far, 64, False))
+
+    def mean_importance_distance(z):  # the 8 samples nearest the wall on each ray
+        return (z - crossing[:, None]).abs().sort(dim=-1).values[:, :8].mean()
+
+    assert mean_importance_distance(dense) < 0.6 * mean_importance_distance(sparse)  # measured: 0.0155 against 0.0307
+
+
+def test_training_probes_the_cache_at_probe_samples_depths_and_renders_only_coarse_plus_importance():
+    from hydra.utils import instantiate
+
+    cfg = compose_config(["dataset=analytic/tiny", "geometry=mlp", "sampler=random", "nc=off", "size=tiny",
+                          "schedule=smoke", "upsampling.resolution=12", "schedule.up_sample_probes=48"])
+    system = instantiate(cfg.system)
+    system.upsampling_cache.update(0, system.geometry.sdf)
+    reads = []
+    cache_forward = system.upsampling_cache.forward
+    system.upsampling_cache.forward = lambda x: (reads.append(x.shape[:-1]), cache_forward(x))[1]
+    rays_o = torch.zeros(32, 3)
+    rays_d = torch.nn.functional.normalize(torch.randn(32, 3), dim=-1)
+    out = system.render(rays_o, rays_d, training=True)
+    s = system.sampling
+    assert reads[0] == (32, 48) and len(reads) == s.up_sample_steps  # the probe, then each round's new samples but the last
+    assert out["sdf"].shape == (32, s.n_samples + s.n_importance)
+    reads.clear()
+    system.render(rays_o, rays_d, training=False)
+    assert reads[0] == (32, 48) and len(reads) == s.up_sample_steps  # validation probes the cache the same way
+    from hydra.errors import InstantiationException
+
+    with pytest.raises(InstantiationException, match="up_sample_probes must be >= 0"):
+        instantiate(compose_config(["dataset=analytic/tiny", "geometry=mlp", "sampler=random", "nc=off", "size=tiny",
+                                    "schedule=smoke", "schedule.up_sample_probes=-1"]).system)

@@ -12,6 +12,7 @@ schedule:
   cos_anneal_steps: 0
   n_samples: 64
   n_importance: 64
+  up_sample_probes: 0     # 0: the up-sampling reads the coarse samples (NeuS)
   up_sample_steps: 4
   val_every: 5000
   checkpoint_every: 5000

@@ -9,8 +9,9 @@ schedule:
   warmup_steps: 83
   lr_final_ratio: 0.05
   cos_anneal_steps: 0
-  n_samples: 16
+  n_samples: 12          # rendered coarse samples; 16 (with up_sample_probes=0): 1.15x the step, the same F-score (docs/results.md, "Up-sampling probes")
   n_importance: 8        # 16: 1.4-1.9x the step, no better F-score (docs/results.md, "A faster default run")
+  up_sample_probes: 64    # the up-sampling reads the SDF at 64 depths per ray (cheap from upsampling=cached), not at the 12 rendered ones; 0: at those (NeuS)
   up_sample_steps: 2
   val_every: 1000
   checkpoint_every: 1000

@@ -12,6 +12,7 @@ schedule:
   cos_anneal_steps: 0
   n_samples: 24
   n_importance: 16
+  up_sample_probes: 0     # 0: the up-sampling reads the coarse samples (NeuS)
   up_sample_steps: 2
   val_every: 100
   checkpoint_every: 100

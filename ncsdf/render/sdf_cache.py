@@ -15,7 +15,8 @@ class UpsamplingSDFCache(nn.Module):
     The up-sampling (`ncsdf.render.volume.hierarchical_z`) only decides where the importance samples go: it takes
     no gradient, and a coarse SDF a few steps old places them about as well. Reading this grid instead of the
     network skips the network's no-grad passes over the coarse samples and the rounds' new ones (about a fifth
-    of the default step on 2 CPU cores). The rendered samples, the losses and validation still use the network.
+    of the default step on 2 CPU cores). The rendered samples, the losses and the mesh still use the network;
+    validation's up-sampling reads the grid as training's does.
     The grid is re-evaluated from the network every `refresh_every` training steps (`update`), in chunks of
     `chunk` points; at 40^3 that is 64,000 points, about as many as 6 default steps' up-sampling passes.
     """

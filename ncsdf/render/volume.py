@@ -13,11 +13,14 @@ from ncsdf.render.neus import composite, compositing_weights, sample_pdf, upsamp
 
 @dataclass
 class SamplingConfig:
-    """Sample counts along a ray (NeuS: 64 coarse + 64 importance in 4 up-sampling steps)."""
+    """Sample counts along a ray (NeuS: 64 coarse + 64 importance in 4 up-sampling steps). `up_sample_probes` > 0:
+    the up-sampling reads the SDF at that many stratified depths per ray instead of at the rendered coarse samples
+    (cheap where it reads ncsdf.render.sdf_cache); 0: at the coarse samples, as NeuS."""
 
     n_samples: int = 64
     n_importance: int = 64
     up_sample_steps: int = 4
+    up_sample_probes: int = 0
     base_inv_s: float = 64.0
 
 
@@ -40,25 +43,34 @@ def hierarchical_z(
     rays_d: torch.Tensor,
     z: torch.Tensor,
     cfg: SamplingConfig,
+    probe_z: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """NeuS up-sampling: add n_importance samples near the zero crossing, in up_sample_steps rounds.
 
+    The rounds read the SDF at `z` and their own new samples, as NeuS does; with `probe_z` (R, P) they read it
+    at those depths instead, and the result is `z` with only the new samples added (a cheap SDF, such as
+    ncsdf.render.sdf_cache, can be probed densely without rendering the probes).
     The last round's new samples are not evaluated: no later round reads their SDF (as in NeuS's
     `cat_z_vals(..., last=True)`), which saves one evaluation of n_importance / up_sample_steps points per ray.
     """
     if cfg.n_importance <= 0 or cfg.up_sample_steps <= 0:
         return z
     per_step = cfg.n_importance // cfg.up_sample_steps
-    sdf = sdf_fn(rays_o[:, None, :] + rays_d[:, None, :] * z[..., None])[..., 0]
+    probe = z if probe_z is None else probe_z
+    added = []
+    sdf = sdf_fn(rays_o[:, None, :] + rays_d[:, None, :] * probe[..., None])[..., 0]
     for i in range(cfg.up_sample_steps):
-        weights = upsample_weights(z, sdf, cfg.base_inv_s * 2**i)
-        new_z = sample_pdf(z, weights, per_step, deterministic=True)
-        z, order = torch.sort(torch.cat([z, new_z], dim=-1), dim=-1)
+        weights = upsample_weights(probe, sdf, cfg.base_inv_s * 2**i)
+        new_z = sample_pdf(probe, weights, per_step, deterministic=True)
+        added.append(new_z)
+        probe, order = torch.sort(torch.cat([probe, new_z], dim=-1), dim=-1)
         if i == cfg.up_sample_steps - 1:
             break
         new_sdf = sdf_fn(rays_o[:, None, :] + rays_d[:, None, :] * new_z[..., None])[..., 0]
         sdf = torch.gather(torch.cat([sdf, new_sdf], dim=-1), -1, order)
-    return z
+    if probe_z is None:
+        return probe
+    return torch.sort(torch.cat([z, *added], dim=-1), dim=-1).values
 
 
 def render_rays(
@@ -81,7 +93,8 @@ def render_rays(
     (ncsdf.render.sdf_cache); the rendered samples always go through the geometry."""
     num_rays = rays_o.shape[0]
     z = coarse_z(near, far, cfg.n_samples, perturb)
-    z = hierarchical_z(geometry.sdf if upsample_sdf is None else upsample_sdf, rays_o, rays_d, z, cfg)
+    probe_z = coarse_z(near, far, cfg.up_sample_probes, perturb) if cfg.up_sample_probes > 0 else None
+    z = hierarchical_z(geometry.sdf if upsample_sdf is None else upsample_sdf, rays_o, rays_d, z, cfg, probe_z)
     dists = z[..., 1:] - z[..., :-1]
     dists = torch.cat([dists, (far - near) / max(cfg.n_samples, 1)], dim=-1)
     mid_z = z + 0.5 * dists

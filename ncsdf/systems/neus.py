@@ -64,6 +64,7 @@ class NeuSSystem(L.LightningModule):
         n_samples: int = 64,
         n_importance: int = 64,
         up_sample_steps: int = 4,
+        up_sample_probes: int = 0,
         upsampling_cache: UpsamplingSDFCache | None = None,
         lambda_n: float = 0.1,
         lambda_e: float = 0.1,
@@ -97,7 +98,10 @@ class NeuSSystem(L.LightningModule):
         self.prior_filter = prior_filter
         self.upsampling_cache = upsampling_cache  # None: the up-sampling reads the network (NeuS)
         self._prior_kept: torch.Tensor | None = None  # fraction of rays whose prior the filter kept (logged)
-        self.sampling = SamplingConfig(n_samples=n_samples, n_importance=n_importance, up_sample_steps=up_sample_steps)
+        if up_sample_probes < 0:
+            raise ValueError(f"system.up_sample_probes must be >= 0 (0: the coarse samples), got {up_sample_probes}")
+        self.sampling = SamplingConfig(n_samples=n_samples, n_importance=n_importance, up_sample_steps=up_sample_steps,
+                                       up_sample_probes=up_sample_probes)
         self._nonfinite_in_row = 0
 
     # ---- rendering -------------------------------------------------------------------------
@@ -106,10 +110,11 @@ class NeuSSystem(L.LightningModule):
         return 1.0 if steps <= 0 else min(1.0, self.global_step / steps)
 
     def render(self, rays_o: torch.Tensor, rays_d: torch.Tensor, training: bool) -> dict[str, torch.Tensor]:
-        """Volume-render rays; in training the up-sampling reads `upsampling_cache` when there is one."""
+        """Volume-render rays; the up-sampling reads `upsampling_cache` when there is one (in training and
+        validation alike: validation probes it at `up_sample_probes` depths too, at no network cost)."""
         near, far = near_far_from_box(rays_o, rays_d, min_near=self.hparams.min_near)
-        cached = training and self.upsampling_cache is not None
-        if cached and not self.upsampling_cache.filled:  # rendered outside a fit (a notebook, a benchmark)
+        cached = self.upsampling_cache is not None
+        if cached and not self.upsampling_cache.filled:  # rendered outside a fit (a notebook, a loaded run)
             self.upsampling_cache.update(self.global_step, self.geometry.sdf)
         return render_rays(
             self.geometry,
