@@ -6,8 +6,10 @@
 
 In one process, turn by turn on fresh training batches: `hierarchical_z` reading the network, the same reading
 the cache (`upsampling=cached`, ncsdf/render/sdf_cache.py), and the cache's refresh. Prints the medians and
-the saving per step: network - cache - refresh / refresh_every. The cache's settings come from `upsampling.*`
-overrides (`upsampling=cached` is implied); without `--run` the other overrides choose the config.
+the saving per step: network - cache - refresh / refresh_every. Both read the SDF where the configured sampling
+does: at `schedule.up_sample_probes` depths per ray, or at the coarse samples where it is 0. The cache's settings
+come from `upsampling.*` overrides (`upsampling=cached` is implied); without `--run` the other overrides choose
+the config.
 """
 
 from __future__ import annotations
@@ -56,12 +58,13 @@ def main(argv: list[str] | None = None) -> None:
         rays_o, rays_d = batch["rays_o"], batch["rays_d"]
         near, far = near_far_from_box(rays_o, rays_d, min_near=system.hparams.min_near)
         z = coarse_z(near, far, sampling.n_samples, perturb=True)
+        probe_z = coarse_z(near, far, sampling.up_sample_probes, perturb=True) if sampling.up_sample_probes else None
         start = time.perf_counter()
         cache.refresh(system.geometry.sdf)
         refreshed = time.perf_counter()
-        hierarchical_z(cache, rays_o, rays_d, z, sampling)
+        hierarchical_z(cache, rays_o, rays_d, z, sampling, probe_z)
         cached = time.perf_counter()
-        hierarchical_z(system.geometry.sdf, rays_o, rays_d, z, sampling)
+        hierarchical_z(system.geometry.sdf, rays_o, rays_d, z, sampling, probe_z)
         done = time.perf_counter()
         if turn >= args.warmup:
             times["refresh"].append(refreshed - start)
@@ -73,6 +76,7 @@ def main(argv: list[str] | None = None) -> None:
                       "refresh_ms": round(med["refresh"], 1), "refresh_every": cache.refresh_every,
                       "resolution": cache.resolution, "saving_per_step_ms": round(saving, 1),
                       "rays": int(rays_o.shape[0]), "samples": [sampling.n_samples, sampling.n_importance],
+                      "probes": sampling.up_sample_probes,
                       "run": str(args.run) if args.run else None, "overrides": args.overrides,
                       "threads": torch.get_num_threads(), "torch": torch.__version__}))
 

@@ -94,6 +94,7 @@ def test_benchmarks_run_on_a_finished_run(finished_run, tmp_path, capsys):
     upsampling = rows.pop()
     assert upsampling["resolution"] == 8 and upsampling["refresh_every"] == 4 and upsampling["run"] == run_arg
     assert upsampling["network_ms"] > 0 and upsampling["cache_ms"] > 0 and upsampling["refresh_ms"] > 0
+    assert upsampling["probes"] == 0  # the finished run's schedule reads the coarse samples
     assert evaluation["protocol"] == "visibility" and evaluation["fscore"] == evaluation["fscore_in_metrics_json"]
     normal = rows[0]
     assert normal["views"] == 2 and normal["prior_vs_gt_deg"] < 0.05  # the tiny room's priors are exact (float32 acos)
@@ -155,3 +156,11 @@ def test_memory_growth_benchmark_reports_each_interval():
     rows = load_benchmark("memory_growth").main(TINY_OVERRIDES + ["--steps", "2", "--every", "1"])
     assert [r["step"] for r in rows] == [0, 1, 2]
     assert all(r["resident_mb"] > 50 for r in rows)  # a torch process holds well over 50 MiB
+
+
+def test_upsampling_speed_reads_the_sdf_at_the_configured_probes(capsys):
+    load_benchmark("upsampling_speed").main(["--turns", "1", "--warmup", "0", "dataset=analytic/tiny", "schedule=smoke",
+                                             "geometry=mlp", "nc=off", "sampler=random", "schedule.up_sample_probes=32",
+                                             "upsampling.resolution=8"])
+    row = json_lines(capsys.readouterr().out)[-1]
+    assert row["probes"] == 32 and row["resolution"] == 8 and row["network_ms"] > 0 and row["cache_ms"] > 0
