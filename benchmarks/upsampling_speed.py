@@ -26,7 +26,7 @@ from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 
 from ncsdf.render.rays import near_far_from_box
-from ncsdf.render.volume import coarse_z, hierarchical_z
+from ncsdf.render.volume import coarse_z, hierarchical_z, probe_depths
 from ncsdf.run_dir import load_run
 from ncsdf.train import apply_process_settings
 
@@ -58,13 +58,13 @@ def main(argv: list[str] | None = None) -> None:
         rays_o, rays_d = batch["rays_o"], batch["rays_d"]
         near, far = near_far_from_box(rays_o, rays_d, min_near=system.hparams.min_near)
         z = coarse_z(near, far, sampling.n_samples, perturb=True)
-        probe_z = coarse_z(near, far, sampling.up_sample_probes, perturb=True) if sampling.up_sample_probes else None
+        probes = probe_depths(near, far, sampling, perturb=True)
         start = time.perf_counter()
         cache.refresh(system.geometry.sdf)
         refreshed = time.perf_counter()
-        hierarchical_z(cache, rays_o, rays_d, z, sampling, probe_z)
+        hierarchical_z(cache, rays_o, rays_d, z, sampling, probes)
         cached = time.perf_counter()
-        hierarchical_z(system.geometry.sdf, rays_o, rays_d, z, sampling, probe_z)
+        hierarchical_z(system.geometry.sdf, rays_o, rays_d, z, sampling, probes)
         done = time.perf_counter()
         if turn >= args.warmup:
             times["refresh"].append(refreshed - start)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import pytest
 import torch
+from hydra.errors import InstantiationException
+from hydra.utils import instantiate
 
 from ncsdf.render.rays import near_far_from_box
 from ncsdf.render.sdf_cache import UpsamplingSDFCache
@@ -17,6 +19,21 @@ def plane(p: torch.Tensor) -> torch.Tensor:
 
 def sphere(p: torch.Tensor) -> torch.Tensor:
     return p.norm(dim=-1, keepdim=True) - 0.5
+
+
+def room(p: torch.Tensor) -> torch.Tensor:
+    """A room-like inside-out sphere: free space (SDF > 0) inside."""
+    return -sphere(p)
+
+
+def _room_rays(n: int = 256):
+    """Rays from inside `room`, and the depth where each meets its wall (once)."""
+    torch.manual_seed(0)
+    rays_o = torch.rand(n, 3) * 0.4 - 0.2
+    rays_d = torch.nn.functional.normalize(torch.randn(n, 3), dim=-1)
+    b = (rays_o * rays_d).sum(-1)
+    crossing = -b + (b**2 - rays_o.norm(dim=-1) ** 2 + 0.25).sqrt()
+    return rays_o, rays_d, crossing
 
 
 def test_an_affine_sdf_is_read_back_exactly_and_a_sphere_within_the_interpolation_error():
@@ -66,19 +83,11 @@ def test_reading_before_the_first_refresh_and_bad_settings_raise():
 
 
 def test_samples_placed_from_the_cache_are_those_placed_from_the_network():
-    torch.manual_seed(0)
-    rays_o = torch.rand(256, 3) * 0.4 - 0.2  # inside a room-like inside-out sphere: free space, SDF > 0
-
-    def room(p):
-        return -sphere(p)
-
-    rays_d = torch.nn.functional.normalize(torch.randn(256, 3), dim=-1)
+    rays_o, rays_d, crossing = _room_rays()
     near, far = near_far_from_box(rays_o, rays_d)
     cfg = SamplingConfig(n_samples=16, n_importance=8, up_sample_steps=2)
     z0 = coarse_z(near, far, 16, False)
     exact = hierarchical_z(room, rays_o, rays_d, z0, cfg)
-    b = (rays_o * rays_d).sum(-1)
-    crossing = -b + (b**2 - rays_o.norm(dim=-1) ** 2 + 0.25).sqrt()  # each ray meets the wall once
     differences = []
     for resolution in (48, 96):
         cache = UpsamplingSDFCache(resolution=resolution)
@@ -91,8 +100,6 @@ def test_samples_placed_from_the_cache_are_those_placed_from_the_network():
 
 
 def test_training_and_validation_read_the_cache_and_the_network_only_at_the_rendered_samples():
-    from hydra.utils import instantiate
-
     cfg = compose_config(["dataset=analytic/tiny", "geometry=hybrid", "sampler=random", "nc=off", "size=tiny",
                           "schedule=smoke", "upsampling=cached", "upsampling.resolution=12"])
     system = instantiate(cfg.system)
@@ -116,8 +123,6 @@ def test_training_and_validation_read_the_cache_and_the_network_only_at_the_rend
 
 
 def test_the_default_reads_the_cache_and_network_or_exact_the_network():
-    from hydra.utils import instantiate
-
     base = ["dataset=analytic/tiny", "geometry=mlp", "sampler=random", "nc=off", "size=tiny", "schedule=smoke"]
     system = instantiate(compose_config(base).system)
     assert isinstance(system.upsampling_cache, UpsamplingSDFCache) and not system.upsampling_cache.filled
@@ -128,23 +133,14 @@ def test_the_default_reads_the_cache_and_network_or_exact_the_network():
         assert cfg.upsampling is None and instantiate(cfg.system).upsampling_cache is None
 
 
-def _room_rays(n: int = 256):
-    torch.manual_seed(0)
-    rays_o = torch.rand(n, 3) * 0.4 - 0.2  # inside an inside-out sphere of radius 0.5: each ray meets the wall once
-    rays_d = torch.nn.functional.normalize(torch.randn(n, 3), dim=-1)
-    b = (rays_o * rays_d).sum(-1)
-    crossing = -b + (b**2 - rays_o.norm(dim=-1) ** 2 + 0.25).sqrt()
-    return rays_o, rays_d, crossing
-
-
 def test_a_probe_at_the_coarse_samples_is_the_plain_up_sampling_and_a_probe_adds_only_importance_samples():
     rays_o, rays_d, _ = _room_rays()
     near, far = near_far_from_box(rays_o, rays_d)
     cfg = SamplingConfig(n_samples=12, n_importance=8, up_sample_steps=2)
     z0 = coarse_z(near, far, 12, True)
-    plain = hierarchical_z(lambda p: -sphere(p), rays_o, rays_d, z0, cfg)
-    assert torch.equal(hierarchical_z(lambda p: -sphere(p), rays_o, rays_d, z0, cfg, probe_z=z0), plain)
-    probed = hierarchical_z(lambda p: -sphere(p), rays_o, rays_d, z0, cfg, probe_z=coarse_z(near, far, 64, True))
+    plain = hierarchical_z(room, rays_o, rays_d, z0, cfg)
+    assert torch.equal(hierarchical_z(room, rays_o, rays_d, z0, cfg, probe_z=z0), plain)
+    probed = hierarchical_z(room, rays_o, rays_d, z0, cfg, probe_z=coarse_z(near, far, 64, True))
     assert probed.shape == (256, 20) and bool((probed[:, 1:] >= probed[:, :-1]).all())  # sorted, 12 + 8 per ray
     assert all(bool(torch.isin(z0[r], probed[r]).all()) for r in range(256))  # every coarse sample is rendered
 
@@ -154,7 +150,7 @@ def test_a_dense_probe_of_the_cache_places_the_importance_samples_nearer_the_sur
     near, far = near_far_from_box(rays_o, rays_d)
     cfg = SamplingConfig(n_samples=8, n_importance=8, up_sample_steps=2)
     cache = UpsamplingSDFCache(resolution=40)
-    cache.update(0, lambda p: -sphere(p))
+    cache.update(0, room)
     z0 = coarse_z(near, far, 8, False)
     sparse = hierarchical_z(cache, rays_o, rays_d, z0, cfg)
     dense = hierarchical_z(cache, rays_o, rays_d, z0, cfg, probe_z=coarse_z(near, far, 64, False))
@@ -165,9 +161,7 @@ def test_a_dense_probe_of_the_cache_places_the_importance_samples_nearer_the_sur
     assert mean_importance_distance(dense) < 0.6 * mean_importance_distance(sparse)  # measured: 0.0155 against 0.0307
 
 
-def test_training_probes_the_cache_at_probe_samples_depths_and_renders_only_coarse_plus_importance():
-    from hydra.utils import instantiate
-
+def test_training_and_validation_probe_the_cache_at_up_sample_probes_depths_and_render_coarse_plus_importance():
     cfg = compose_config(["dataset=analytic/tiny", "geometry=mlp", "sampler=random", "nc=off", "size=tiny",
                           "schedule=smoke", "upsampling.resolution=12", "schedule.up_sample_probes=48"])
     system = instantiate(cfg.system)
@@ -184,8 +178,6 @@ def test_training_probes_the_cache_at_probe_samples_depths_and_renders_only_coar
     reads.clear()
     system.render(rays_o, rays_d, training=False)
     assert reads[0] == (32, 48) and len(reads) == s.up_sample_steps  # validation probes the cache the same way
-    from hydra.errors import InstantiationException
-
     with pytest.raises(InstantiationException, match="up_sample_probes must be >= 0"):
         instantiate(compose_config(["dataset=analytic/tiny", "geometry=mlp", "sampler=random", "nc=off", "size=tiny",
                                     "schedule=smoke", "schedule.up_sample_probes=-1"]).system)

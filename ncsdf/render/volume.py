@@ -36,6 +36,12 @@ def coarse_z(near: torch.Tensor, far: torch.Tensor, n: int, perturb: bool) -> to
     return z
 
 
+def probe_depths(near: torch.Tensor, far: torch.Tensor, cfg: SamplingConfig, perturb: bool) -> torch.Tensor | None:
+    """The depths the up-sampling reads (R, up_sample_probes), stratified as `coarse_z`; None where
+    `up_sample_probes` is 0 (the up-sampling reads the coarse samples)."""
+    return coarse_z(near, far, cfg.up_sample_probes, perturb) if cfg.up_sample_probes > 0 else None
+
+
 @torch.no_grad()
 def hierarchical_z(
     sdf_fn: Callable[[torch.Tensor], torch.Tensor],
@@ -93,8 +99,8 @@ def render_rays(
     (ncsdf.render.sdf_cache); the rendered samples always go through the geometry."""
     num_rays = rays_o.shape[0]
     z = coarse_z(near, far, cfg.n_samples, perturb)
-    probe_z = coarse_z(near, far, cfg.up_sample_probes, perturb) if cfg.up_sample_probes > 0 else None
-    z = hierarchical_z(geometry.sdf if upsample_sdf is None else upsample_sdf, rays_o, rays_d, z, cfg, probe_z)
+    z = hierarchical_z(geometry.sdf if upsample_sdf is None else upsample_sdf, rays_o, rays_d, z, cfg,
+                       probe_depths(near, far, cfg, perturb))
     dists = z[..., 1:] - z[..., :-1]
     dists = torch.cat([dists, (far - near) / max(cfg.n_samples, 1)], dim=-1)
     mid_z = z + 0.5 * dists
