@@ -6,7 +6,6 @@ against the same formulas eager; derivatives for the points only when something 
 from __future__ import annotations
 
 import copy
-from pathlib import Path
 
 import numpy as np
 import pytest
