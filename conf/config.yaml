@@ -20,7 +20,7 @@ defaults:
 seed: 0
 hidden_precision: auto   # auto: bf16 where bf16 matmuls are native (AMX / AVX512-BF16 CPUs, GPUs), else fp32 | fp32 (exact) | bf16: hidden layers of every MLP under bf16 autocast
 softplus: auto           # auto: fused with bf16 layers where torch.compile builds kernels, else native | native (nn.Softplus, exact) | fused: own first/second derivatives, kernels fused by torch.compile (ncsdf/models/softplus.py)
-grid_interpolation: autograd  # autograd (the plain expression) | fused: the grids' trilinear interpolation with its own derivatives in compiled kernels, the same values to float rounding; 8-11% off the step in one process, no shorter default run on a 2-core AMD EPYC (docs/results.md, "Fused grid interpolation")
+grid_interpolation: autograd  # autograd (the plain expression) | fused: the grids' trilinear interpolation with its own derivatives in compiled kernels, the same values to float rounding; on a 2-core AMD EPYC ~5% off the default run's training, F within noise on average but 0.569 on seed 1 (docs/results.md, "Fused grid interpolation")
 threads: auto            # torch threads per job: auto = cores / n_jobs under hydra/launcher=parallel, else all cores
 flush_denormals: true   # CPU: subnormal floats as zero (a trained model steps 1.2-1.4x faster); see ncsdf/utils/numerics.py
 keep_freed_memory: true # CPU (glibc): malloc keeps freed memory for reuse, no page faults on large tensors (the paper-size fp32 step ~2x faster, values bit-identical); see ncsdf/utils/memory.py
