@@ -5,17 +5,23 @@
     python benchmarks/step_profile.py dataset=analytic/tiny     # any dataset
     python benchmarks/step_profile.py --run RUN_DIR [--keep-denormals] [--val-chunks 8192,2048]
     python benchmarks/step_profile.py --ops 20 dataset=analytic/tiny schedule=paper geometry=mlp nc=off ...   # op table
+    python benchmarks/step_profile.py --count-ops dataset=analytic/tiny schedule=paper +row=ours   # ops per step
 
 A bare loop over the configured system and pixel sampler (no Lightning, no validation), so the
 numbers are the model's own cost. Prints medians in ms per phase as JSON; stage 2 only with nc=on.
 A freshly initialised model is faster than a trained one when subnormal floats are not flushed
 (as training does by default): `--run` times a finished run's trained model with its own config,
-`--keep-denormals` the unflushed arithmetic.
+`--keep-denormals` the unflushed arithmetic. `--count-ops` counts the ATen ops one step dispatches, forward and
+backward: each op that computes is at least one kernel launch on a GPU, whose eager launch overhead bounds the
+step there from below however fast the kernels run; view ops (views, transposes, detach) compute nothing. Under
+the counter torch.compile'd kernels (`softplus=fused`, `grid_interpolation=fused`) run as eager ops, so count the
+native paths.
 """
 
 from __future__ import annotations
 
 import argparse
+import collections
 import itertools
 import json
 import statistics
@@ -26,6 +32,7 @@ import lightning as L
 import torch
 from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
+from torch.utils._python_dispatch import TorchDispatchMode
 
 from ncsdf.run_dir import load_run
 from ncsdf.systems.ncsdf import NCSDFSystem
@@ -33,6 +40,23 @@ from ncsdf.train import apply_process_settings
 from ncsdf.utils.numerics import flush_denormals
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
+
+
+class OpCounter(TorchDispatchMode):
+    """Counts the ATen ops dispatched below autograd (the forward's and the backward's): computing ops by name, and
+    view ops (no data computed) apart."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.computing: collections.Counter[str] = collections.Counter()
+        self.views = 0
+
+    def __torch_dispatch__(self, func, types, args=(), kwargs=None):
+        if func.is_view:
+            self.views += 1
+        else:
+            self.computing[func.overloadpacket.__name__] += 1
+        return func(*args, **(kwargs or {}))
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -47,6 +71,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--ops", type=int, default=0,
                         help="also profile one more step per stage and print its N ops (by input shapes) with the most "
                              "self CPU time, with their call counts")
+    parser.add_argument("--count-ops", action="store_true",
+                        help="also count the ATen ops of one more step per stage (computing ops and view ops)")
     args = parser.parse_intermixed_args(argv)
     L.seed_everything(0, verbose=False)
     if args.run is not None:
@@ -94,6 +120,13 @@ def main(argv: list[str] | None = None) -> None:
             print(f"stage {stage}: one step, ops by self CPU time (the profiler slows the step)")
             print(prof.key_averages(group_by_input_shape=True).table(sort_by="self_cpu_time_total", row_limit=args.ops,
                                                                      max_name_column_width=28, max_shapes_column_width=60))
+        if args.count_ops:
+            counter_mode = OpCounter()
+            with counter_mode:
+                step()
+            print(json.dumps({"stage": stage, "computing_ops": sum(counter_mode.computing.values()),
+                              "view_ops": counter_mode.views, "most_called": dict(counter_mode.computing.most_common(10)),
+                              "overrides": args.overrides}), flush=True)
         med = [statistics.median(t) * 1000 for t in zip(*times)]
         print(json.dumps({"stage": stage, "render_ms": round(med[0]), "losses_ms": round(med[1]),
                           "backward_ms": round(med[2]), "adam_ms": round(med[3]), "total_ms": round(sum(med)),

@@ -128,6 +128,22 @@ def test_forward_gradient_benchmark_matches_autograd(geometry, capsys):
     assert row["gradient_max_abs_diff"] < 1e-4 and row["parameter_grad_max_rel_diff"] < 1e-4
 
 
+def test_step_profile_counts_the_ops_of_the_forward_and_the_backward(capsys):
+    """The op counter sees a known computation's ops, backward included; the script prints a step's counts."""
+    counter = load_benchmark("step_profile").OpCounter()
+    w = torch.randn(4, 3, requires_grad=True)
+    with counter:
+        loss = (torch.randn(5, 4) @ w).square().sum()
+        loss.backward()
+    assert counter.computing["mm"] == 2  # the forward's product and w's gradient (the input takes none)
+    assert counter.computing["pow"] + counter.computing["mul"] >= 2 and counter.views >= 1  # square, its derivative; t()
+    load_benchmark("step_profile").main(TINY_OVERRIDES + ["--steps", "1", "--warmup", "0", "--count-ops"])
+    (counts,) = [r for r in json_lines(capsys.readouterr().out) if "computing_ops" in r]
+    # the backward's products: render and losses alone dispatch 4 mm (the SDF gradient's; the layers are addmm), 28 with it
+    assert counts["stage"] == 1 and counts["most_called"]["mm"] >= 12
+    assert counts["computing_ops"] >= sum(counts["most_called"].values()) and counts["view_ops"] > 0
+
+
 def test_step_ab_benchmark_alternates_two_configs(capsys):
     """A bit-identical switch (the backward's pruning) leaves both systems' losses equal after training turns;
     a switch that changes the values (bf16 hidden layers) does not."""
