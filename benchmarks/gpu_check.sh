@@ -3,7 +3,8 @@
 #   1. ms per step and peak memory of the Ours row at the paper schedule (1024 rays, 64 + 64 samples), the default
 #      (auto: bf16 and softplus=fused on GPUs with bf16 and Triton; the up-sampling from the cached SDF) and the
 #      exact path (compute=exact: fp32, the up-sampling from the network), and the default at a quarter of the
-#      rays (a step that barely shrinks with 4x less work is bound by kernel launches, not by the GPU's arithmetic);
+#      rays (a step that barely shrinks with 4x less work is bound by kernel launches, not by the GPU's arithmetic),
+#      and the default with TF32 for the fp32 matmuls (float32_matmul_precision=high, not the default);
 #   2. the gpu tests (every row trains on the device; the fast paths against the exact ones there);
 #   3. every ablation row: the exact path, bf16 hidden layers on the exact path otherwise, the default, and the
 #      default with the fused grid interpolation (grid_interpolation=fused, not the default).
@@ -26,6 +27,7 @@ TIMING=(--rays "$RAYS" "${STEPS[@]}")
 python benchmarks/train_speed.py "${TIMING[@]}" --rows ours
 python benchmarks/train_speed.py "${TIMING[@]}" --rows ours compute=exact
 python benchmarks/train_speed.py --rays $((RAYS / 4)) "${STEPS[@]}" --rows ours
+python benchmarks/train_speed.py "${TIMING[@]}" --rows ours float32_matmul_precision=high
 python -m pytest -q -m gpu -s tests/test_gpu.py
 python benchmarks/train_speed.py "${TIMING[@]}" --rows all compute=exact
 python benchmarks/train_speed.py "${TIMING[@]}" --rows all compute=exact hidden_precision=bf16

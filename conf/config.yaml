@@ -22,6 +22,7 @@ hidden_precision: auto   # auto: bf16 where bf16 matmuls are native (AMX / AVX51
 softplus: auto           # auto: fused with bf16 layers where torch.compile builds kernels, else native | native (nn.Softplus, exact) | fused: own first/second derivatives, kernels fused by torch.compile (ncsdf/models/softplus.py)
 grid_interpolation: autograd  # autograd (the plain expression) | fused: the grids' trilinear interpolation with its own derivatives in compiled kernels, the same values to float rounding; on a 2-core AMD EPYC ~5% off the default run's training, F within noise on average but 0.569 on seed 1 (docs/results.md, "Fused grid interpolation")
 threads: auto            # torch threads per job: auto = cores / n_jobs under hydra/launcher=parallel, else all cores
+float32_matmul_precision: highest  # highest: exact fp32 matmuls | high: TF32 on NVIDIA GPUs from Ampere (the fp32 input / output layers and the exact path; unmeasured here, benchmarks/gpu_check.sh times it) | medium: bf16; see ncsdf/utils/numerics.py
 flush_denormals: true   # CPU: subnormal floats as zero (a trained model steps 1.2-1.4x faster); see ncsdf/utils/numerics.py
 keep_freed_memory: true # CPU (glibc): malloc keeps freed memory for reuse, no page faults on large tensors (the paper-size fp32 step ~2x faster, values bit-identical); see ncsdf/utils/memory.py
 ckpt_path: null          # resume from a checkpoint (e.g. <run>/checkpoints/last.ckpt)

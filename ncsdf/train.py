@@ -22,7 +22,7 @@ from ncsdf.models.mlp import check_precision
 from ncsdf.models.softplus import resolve_softplus
 from ncsdf.systems.neus import IncompatibleConfigError, NonFiniteLossError
 from ncsdf.utils.memory import keep_freed_memory
-from ncsdf.utils.numerics import flush_denormals
+from ncsdf.utils.numerics import float32_matmul_precision, flush_denormals
 
 log = logging.getLogger(__name__)
 
@@ -68,8 +68,10 @@ def resolve_auto_choices(cfg: DictConfig) -> None:
 
 
 def apply_process_settings(cfg: DictConfig) -> None:
-    """The process-wide settings a run asks for: subnormal flushing, freed memory kept for reuse, torch threads."""
+    """The process-wide settings a run asks for: subnormal flushing, the float32 matmul precision, freed memory kept
+    for reuse, torch threads."""
     flush_denormals(bool(cfg.get("flush_denormals", True)))
+    float32_matmul_precision(str(cfg.get("float32_matmul_precision", "highest")))
     if cfg.get("keep_freed_memory", True) and keep_freed_memory():
         log.debug("malloc keeps freed memory for reuse")
     threads = job_threads(cfg.get("threads"))
@@ -132,12 +134,12 @@ def run(cfg: DictConfig) -> float | None:
     rank_zero = process_rank() == 0  # DDP ranks > 0 (trainer=ddp) share rank 0's run directory and write nothing
     try:
         resolve_auto_choices(cfg)
+        apply_process_settings(cfg)  # before the run directory: a bad setting leaves no half-made run behind
         if rank_zero:
             rd.refuse_to_overwrite(run_dir, resuming=cfg.ckpt_path is not None)
             run_dir.mkdir(parents=True, exist_ok=True)
             (run_dir / rd.CONFIG).write_text(OmegaConf.to_yaml(cfg, resolve=True))
         L.seed_everything(cfg.seed, workers=True)
-        apply_process_settings(cfg)
         finish_wandb_runs()  # never log into a run left open by an earlier job of this process
         trainer, system, datamodule = build(cfg, run_dir)
         trainer.fit(system, datamodule=datamodule, ckpt_path=cfg.ckpt_path)

@@ -6,5 +6,6 @@ defaults:
 hidden_precision: fp32
 softplus: native
 grid_interpolation: autograd
+float32_matmul_precision: highest
 system:
   fused_adam: false
