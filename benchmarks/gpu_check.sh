@@ -6,8 +6,9 @@
 #      rays (a step that barely shrinks with 4x less work is bound by kernel launches, not by the GPU's arithmetic),
 #      and the default with TF32 for the fp32 matmuls (float32_matmul_precision=high, not the default);
 #   2. the gpu tests (every row trains on the device; the fast paths against the exact ones there);
-#   3. every ablation row: the exact path, bf16 hidden layers on the exact path otherwise, the default, and the
-#      default with the fused grid interpolation (grid_interpolation=fused, not the default).
+#   3. the other ablation rows on the default and the exact path (Ours has run in 1), then every row with bf16
+#      hidden layers on the exact path otherwise and with the fused grid interpolation (grid_interpolation=fused,
+#      not the default).
 # 40 timed steps: mean_ms includes the cache's two refreshes.
 #
 #   bash benchmarks/gpu_check.sh            # from the repository root, in the project's environment
@@ -24,12 +25,13 @@ else
   RAYS=1024 STEPS=(--steps 40 --warmup 5)
 fi
 TIMING=(--rays "$RAYS" "${STEPS[@]}")
+OTHER_ROWS=$(ls conf/row | sed 's/\.yaml$//' | grep -vx ours | paste -sd, -)  # every row of conf/row/ but ours
 python benchmarks/train_speed.py "${TIMING[@]}" --rows ours
 python benchmarks/train_speed.py "${TIMING[@]}" --rows ours compute=exact
 python benchmarks/train_speed.py --rays $((RAYS / 4)) "${STEPS[@]}" --rows ours
 python benchmarks/train_speed.py "${TIMING[@]}" --rows ours float32_matmul_precision=high
 python -m pytest -q -m gpu -s tests/test_gpu.py
-python benchmarks/train_speed.py "${TIMING[@]}" --rows all compute=exact
+python benchmarks/train_speed.py "${TIMING[@]}" --rows "$OTHER_ROWS"
+python benchmarks/train_speed.py "${TIMING[@]}" --rows "$OTHER_ROWS" compute=exact
 python benchmarks/train_speed.py "${TIMING[@]}" --rows all compute=exact hidden_precision=bf16
-python benchmarks/train_speed.py "${TIMING[@]}" --rows all
 python benchmarks/train_speed.py "${TIMING[@]}" --rows all grid_interpolation=fused
