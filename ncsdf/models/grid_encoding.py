@@ -8,7 +8,8 @@ Storage per level, instant-NGP style: a level whose (res+1)^3 corners fit in `2*
 rows is stored densely (one row per corner, no collisions); a finer level is hashed into that many
 rows. A large `log2_hashmap_size` therefore gives pure dense grids.
 
-`interpolation`: "autograd" differentiates the plain expression; "fused" (ncsdf/models/grid_interpolation.py)
+`interpolation`: "autograd" differentiates the plain expression (its weighted corner sum's outer products as
+broadcast multiplies, ncsdf/models/corner_sum.py: bitwise the same); "fused" (ncsdf/models/grid_interpolation.py)
 computes the same values and derivatives with its own fused kernels, and the corner rows in one compiled loop.
 """
 
@@ -19,6 +20,7 @@ import math
 import torch
 from torch import nn
 
+from ncsdf.models.corner_sum import corner_sum
 from ncsdf.models.grid_interpolation import (
     CORNER_OFFSETS,
     FALLBACK,
@@ -150,5 +152,5 @@ class MultiResGrid(nn.Module):
             return feat.reshape(*shape, self.out_dim)
         wa, rows = self.cells(x.reshape(-1, 3))
         w = corner_weights(wa)  # (N, L, 8)
-        feat = torch.bmm(w.reshape(-1, 1, 8), self.corner_values(rows))  # weighted corner sum; bmm beats mul+sum on CPU
+        feat = corner_sum(w.reshape(-1, 1, 8), self.corner_values(rows))  # bmm: beats mul+sum on CPU
         return feat.reshape(*shape, self.out_dim)
