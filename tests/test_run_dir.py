@@ -180,3 +180,18 @@ def test_upsampling_speed_reads_the_sdf_at_the_configured_probes(capsys):
                                              "upsampling.resolution=8"])
     row = json_lines(capsys.readouterr().out)[-1]
     assert row["probes"] == 32 and row["resolution"] == 8 and row["network_ms"] > 0 and row["cache_ms"] > 0
+
+
+def test_corner_sum_ab_times_bmm_against_corner_sum_on_the_same_values(capsys):
+    """A's renders run the grid's corner sum as torch.bmm, B's as corner_sum: bitwise the same training, so the
+    last losses are equal; afterwards the grid uses corner_sum again."""
+    from ncsdf.models import grid_encoding
+    from ncsdf.models.corner_sum import corner_sum
+
+    benchmark = load_benchmark("corner_sum_ab")
+    benchmark.main(["dataset=analytic/tiny", "size=tiny", "schedule=smoke", "geometry=hybrid", "--steps", "2",
+                    "--warmup", "1", "--fresh-batches"])
+    (row,) = json_lines(capsys.readouterr().out)
+    assert benchmark.calls["bmm"] > 0 and benchmark.calls["corner_sum"] > 0
+    assert row["a_ms"] > 0 and row["b_ms"] > 0 and row["a_loss_last"] == row["b_loss_last"]
+    assert grid_encoding.corner_sum is corner_sum
