@@ -15,23 +15,35 @@
 #   NCSDF_GPU_TESTS_ON=cpu bash benchmarks/gpu_check.sh   # dry run on a CPU: the same tests and commands, the
 #                                            # timings at 64 rays for one step (checks the script, not CUDA)
 #
-# Prints the test summary and one JSON line per (row, setting) from benchmarks/train_speed.py.
-set -euo pipefail
+# Prints the test summary and one JSON line per (row, setting) from benchmarks/train_speed.py. A command that fails
+# (a fast path that does not compile on this GPU, say) is reported and the script goes on to the next, so that one
+# failure does not cost the rest of a lent machine's minutes; the exit status is then 1, with the failed commands
+# listed at the end.
+set -uo pipefail
 cd "$(dirname "$0")/.."
 if [[ "${NCSDF_GPU_TESTS_ON:-cuda}" == cpu ]]; then
   RAYS=64 STEPS=(--steps 1 --warmup 0)
 else
-  python -c "import torch; assert torch.cuda.is_available(), 'no CUDA device'; print(torch.cuda.get_device_name(0), torch.__version__)"
+  python -c "import torch; assert torch.cuda.is_available(), 'no CUDA device'; print(torch.cuda.get_device_name(0), torch.__version__)" || exit 1
   RAYS=1024 STEPS=(--steps 40 --warmup 5)
 fi
-TIMING=(--rays "$RAYS" "${STEPS[@]}")
+TIMING=(--rays "$RAYS" "${STEPS[@]}" --keep-going)
 OTHER_ROWS=$(ls conf/row | sed 's/\.yaml$//' | grep -vx ours | paste -sd, -)  # every row of conf/row/ but ours
-python benchmarks/train_speed.py "${TIMING[@]}" --rows ours
-python benchmarks/train_speed.py "${TIMING[@]}" --rows ours compute=exact
-python benchmarks/train_speed.py --rays $((RAYS / 4)) "${STEPS[@]}" --rows ours
-python benchmarks/train_speed.py "${TIMING[@]}" --rows ours float32_matmul_precision=high
-python -m pytest -q -m gpu -s tests/test_gpu.py
-python benchmarks/train_speed.py "${TIMING[@]}" --rows "$OTHER_ROWS"
-python benchmarks/train_speed.py "${TIMING[@]}" --rows "$OTHER_ROWS" compute=exact
-python benchmarks/train_speed.py "${TIMING[@]}" --rows all compute=exact hidden_precision=bf16
-python benchmarks/train_speed.py "${TIMING[@]}" --rows all grid_interpolation=fused
+FAILED=()
+step() {  # run one command; on failure note it and go on
+  "$@" || { echo "gpu_check.sh: FAILED (exit $?): $*" >&2; FAILED+=("$*"); }
+}
+step python benchmarks/train_speed.py "${TIMING[@]}" --rows ours
+step python benchmarks/train_speed.py "${TIMING[@]}" --rows ours compute=exact
+step python benchmarks/train_speed.py --rays $((RAYS / 4)) "${STEPS[@]}" --keep-going --rows ours
+step python benchmarks/train_speed.py "${TIMING[@]}" --rows ours float32_matmul_precision=high
+step python -m pytest -q -m gpu -s tests/test_gpu.py
+step python benchmarks/train_speed.py "${TIMING[@]}" --rows "$OTHER_ROWS"
+step python benchmarks/train_speed.py "${TIMING[@]}" --rows "$OTHER_ROWS" compute=exact
+step python benchmarks/train_speed.py "${TIMING[@]}" --rows all compute=exact hidden_precision=bf16
+step python benchmarks/train_speed.py "${TIMING[@]}" --rows all grid_interpolation=fused
+if ((${#FAILED[@]})); then
+  printf 'gpu_check.sh: %d command(s) failed:\n' "${#FAILED[@]}" >&2
+  printf '  %s\n' "${FAILED[@]}" >&2
+  exit 1
+fi

@@ -108,14 +108,25 @@ def main(argv: list[str] | None = None) -> list[dict]:
     parser.add_argument("--warmup", type=int, default=3, help="untimed steps first")
     parser.add_argument("--rays", type=int, default=1024, help="rays per batch (paper: 1024)")
     parser.add_argument("--rows", default="", help="comma-separated ablation rows to time in turn (+row=ROW), or 'all'")
+    parser.add_argument("--keep-going", action="store_true",
+                        help="a config that fails prints a line with its error and the others still run; exit status 1")
     args = parser.parse_intermixed_args(argv)
     base = ["dataset=analytic/tiny", "schedule=paper", f"schedule.rays_per_batch={args.rays}"] + args.overrides
     rows = ROWS if args.rows == "all" else [r for r in args.rows.split(",") if r]
     configs = [base + [f"+row={row}"] for row in rows] or [base]
-    results = []
+    results, failed = [], []
     for overrides in configs:
-        results.append(time_config(overrides, args.steps, args.warmup))
+        try:
+            results.append(time_config(overrides, args.steps, args.warmup))
+        except Exception as error:
+            if not args.keep_going:
+                raise
+            failed.append(overrides)
+            results.append({"overrides": overrides, "error": f"{type(error).__name__}: {error}"})
         print(json.dumps(results[-1]), flush=True)
+    if failed:
+        raise SystemExit(f"train_speed.py: {len(failed)} of {len(configs)} configs failed: "
+                         + "; ".join(" ".join(o) for o in failed))
     return results
 
 

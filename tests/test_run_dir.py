@@ -195,3 +195,17 @@ def test_corner_sum_ab_times_bmm_against_corner_sum_on_the_same_values(capsys):
     assert benchmark.calls["bmm"] > 0 and benchmark.calls["corner_sum"] > 0
     assert row["a_ms"] > 0 and row["b_ms"] > 0 and row["a_loss_last"] == row["b_loss_last"]
     assert grid_encoding.corner_sum is corner_sum
+
+
+def test_train_speed_keeps_going_past_a_config_that_fails(capsys):
+    """With --keep-going a row whose config fails (the MLP has no grid levels to override) prints its error and the
+    next row is still timed; the exit status says that one failed. Without it the failure stops the script."""
+    args = ["geometry.num_levels=4", "size=tiny", "--rows", "mlp_baseline,grid_baseline", "--steps", "1", "--warmup", "0",
+            "--rays", "32"]
+    with pytest.raises(SystemExit, match="1 of 2 configs failed: .*row=mlp_baseline"):
+        load_benchmark("train_speed").main([*args, "--keep-going"])
+    failed, timed = json_lines(capsys.readouterr().out)
+    assert "+row=mlp_baseline" in failed["overrides"] and "num_levels" in failed["error"]
+    assert "+row=grid_baseline" in timed["overrides"] and timed["steps"] == 1 and timed["median_ms"] > 0
+    with pytest.raises(Exception, match="num_levels"):
+        load_benchmark("train_speed").main(args)
