@@ -56,3 +56,20 @@ def test_resume_in_stage2_stays_in_stage2(tiny_cfg, tmp_path):
     run(resumed)
     stages = stage_log(Path(resumed.run_dir))
     assert stages and all(v == 2.0 for v in stages.values())
+
+
+def test_the_host_copy_of_the_stage_follows_the_buffer(tiny_cfg):
+    """`current_stage` reads a host copy (no device sync per step on a GPU): set_stage writes both, and loading a
+    state dict (a checkpoint) sets the copy from the loaded buffer."""
+    from hydra.utils import instantiate
+
+    cfg = nc_cfg(tiny_cfg, [])
+    trained = instantiate(cfg.system)
+    trained.set_stage(2)
+    assert trained.current_stage == 2 and int(trained.stage) == 2
+    fresh = instantiate(cfg.system)
+    assert fresh.current_stage == 1
+    fresh.load_state_dict(trained.state_dict())
+    assert fresh.current_stage == 2
+    fresh.load_state_dict(instantiate(cfg.system).state_dict())
+    assert fresh.current_stage == 1

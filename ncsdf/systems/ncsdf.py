@@ -43,17 +43,25 @@ class NCSDFSystem(NeuSSystem):
         self.compensation_lr = compensation_lr
         self.compensation_min_weight = compensation_min_weight
         self.register_buffer("stage", torch.tensor(1, dtype=torch.long))
+        self._stage = 1  # the buffer's value on the host: read several times a step, without a device sync on a GPU
+        self.register_load_state_dict_post_hook(NCSDFSystem._read_stage_buffer)
         self.compensation.requires_grad_(False)
 
     # ---- stages ----------------------------------------------------------------------------
     @property
     def current_stage(self) -> int:
-        return int(self.stage.item())
+        return self._stage
 
     def set_stage(self, stage: int) -> None:
         """Stage 2 unfreezes f_n and supervises N_comp."""
         self.stage.fill_(stage)
+        self._stage = int(stage)
         self.compensation.requires_grad_(stage >= 2)
+
+    @staticmethod
+    def _read_stage_buffer(module: NCSDFSystem, incompatible_keys) -> None:
+        """After a checkpoint is loaded: the host copy of the stage from the loaded buffer."""
+        module._stage = int(module.stage)
 
     def _switch_if_due(self) -> None:
         """Switch to stage 2 once `stage2_start` is reached."""
