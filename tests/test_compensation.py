@@ -167,7 +167,8 @@ def _stage2_system(texture_gate):
     system.compensation_min_weight, system.texture_gate = 0.0, texture_gate
     system._hparams = AttributeDict(normal_error="l1_cos")  # what normal_term reads
     system.prior_filter = None
-    system.register_buffer("stage", torch.tensor(2))
+    system.register_buffer("stage", torch.tensor(1))
+    system.set_stage(2)
     return system
 
 
