@@ -79,3 +79,13 @@ def test_multires_grid_bitwise_equal_with_bmm(monkeypatch, log2_hashmap_size):
     reference = run()
     for name, a, b in zip(("features", "SDF gradient", "table grad", "x grad"), reference, fast):
         assert torch.equal(a, b), name
+
+
+def test_inside_an_outer_bf16_autocast_the_sum_and_its_derivatives_stay_fp32():
+    """An outer autocast (a trainer's bf16-mixed precision) would make bmm bf16 in the forward only; the grid's
+    corner sum stays in its inputs' fp32 through both derivatives."""
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        fast = first_and_second_order(corner_sum, *weights_and_corners(m=256))
+    reference = first_and_second_order(torch.bmm, *weights_and_corners(m=256))
+    for a, b in zip(reference, fast):
+        assert b.dtype == torch.float32 and torch.equal(a, b)

@@ -6,7 +6,8 @@ matmul runs several times slower than the same outer product as a broadcast mult
 backward adds a second one. `corner_sum(w, v)` computes bmm's value and bmm's own formulas for every derivative,
 each outer product as a broadcast multiply (one rounded product per element either way), so that values and
 gradients of any order are bitwise those of `torch.bmm` (tests/test_corner_sum.py). The two Functions are each
-other's derivative, so that any order of derivative stays differentiable.
+other's derivative, so that any order of derivative stays differentiable. The sum runs in its inputs' precision
+(fp32 for the grids) also inside an outer autocast, whose bf16 the backward would not share.
 """
 
 from __future__ import annotations
@@ -26,7 +27,8 @@ class _CornerSum(Function):
     @staticmethod
     def forward(ctx, w: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
         ctx.save_for_backward(w, v)
-        return torch.bmm(w, v)
+        with torch.autocast(w.device.type, enabled=False):  # fp32 inside an outer autocast too, as the backward runs
+            return torch.bmm(w, v)
 
     @staticmethod
     def backward(ctx, g: torch.Tensor):
@@ -42,7 +44,8 @@ class _CornerDot(Function):
     @staticmethod
     def forward(ctx, g: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
         ctx.save_for_backward(g, v)
-        return torch.bmm(g, v.transpose(1, 2))
+        with torch.autocast(g.device.type, enabled=False):
+            return torch.bmm(g, v.transpose(1, 2))
 
     @staticmethod
     def backward(ctx, gg: torch.Tensor):
