@@ -16,6 +16,12 @@ import torch
 from torch.autograd import Function
 
 
+def _bmm(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """torch.bmm in the inputs' precision, also inside an outer autocast (whose bf16 the backward would not share)."""
+    with torch.autocast(a.device.type, enabled=False):
+        return torch.bmm(a, b)
+
+
 def _outer(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     """(M, 1, K), (M, 1, C) -> a^T b (M, K, C), as a broadcast multiply."""
     return a.transpose(1, 2) * b
@@ -27,8 +33,7 @@ class _CornerSum(Function):
     @staticmethod
     def forward(ctx, w: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
         ctx.save_for_backward(w, v)
-        with torch.autocast(w.device.type, enabled=False):  # fp32 inside an outer autocast too, as the backward runs
-            return torch.bmm(w, v)
+        return _bmm(w, v)
 
     @staticmethod
     def backward(ctx, g: torch.Tensor):
@@ -44,8 +49,7 @@ class _CornerDot(Function):
     @staticmethod
     def forward(ctx, g: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
         ctx.save_for_backward(g, v)
-        with torch.autocast(g.device.type, enabled=False):
-            return torch.bmm(g, v.transpose(1, 2))
+        return _bmm(g, v.transpose(1, 2))
 
     @staticmethod
     def backward(ctx, gg: torch.Tensor):
