@@ -3,7 +3,7 @@
     python benchmarks/train_speed.py                       # the default method at the paper schedule, 1024 rays
     python benchmarks/train_speed.py geometry=mlp sampler=random nc=off upsampling=network --rays 512 --steps 4 --warmup 1   # equal work
     python benchmarks/train_speed.py --rows all hidden_precision=bf16                                    # every row
-    python benchmarks/train_speed.py ... hidden_precision=bf16 softplus=fused   # the fast paths (the default where the hardware has them)
+    python benchmarks/train_speed.py ... hidden_precision=bf16 softplus=fused   # the fast paths (on a GPU with bf16 the default; on CPUs a switch)
     python benchmarks/train_speed.py ... compute=exact                          # the exact path (and the up-sampling from the network)
 
 The equal-work comparison with NeuS's code needs `upsampling=network` (or `compute=exact`): the default

@@ -18,7 +18,7 @@ defaults:
   - compute: fast           # fast: the settings below and upsampling=cached | exact: the plain computation in one override
 
 seed: 0
-hidden_precision: auto   # auto: bf16 where bf16 matmuls are native (AMX / AVX512-BF16 CPUs, GPUs), else fp32 | fp32 (exact) | bf16: hidden layers of every MLP under bf16 autocast
+hidden_precision: auto   # auto: bf16 on GPUs with native bf16, fp32 on CPUs (bf16 cost the default run 2.3 F points over 5 seeds on an AVX512-BF16 CPU: docs/results.md, "A CPU with AVX512-BF16") | fp32 (exact) | bf16: hidden layers of every MLP under bf16 autocast
 softplus: auto           # auto: fused with bf16 layers where torch.compile builds kernels, else native | native (nn.Softplus, exact) | fused: own first/second derivatives, kernels fused by torch.compile (ncsdf/models/softplus.py)
 grid_interpolation: autograd  # autograd (the plain expression) | fused: the grids' trilinear interpolation with its own derivatives in compiled kernels, the same values to float rounding; on a 2-core AMD EPYC ~5% off the default run's training, F within noise on average but 0.569 on seed 1 (docs/results.md, "Fused grid interpolation")
 threads: auto            # torch threads per job: auto = cores / n_jobs under hydra/launcher=parallel, else all cores

@@ -19,13 +19,23 @@ from ncsdf.train import resolve_auto_choices
 from ncsdf.utils import hardware
 
 
-@pytest.mark.parametrize("native, expected", [(True, "bf16"), (False, "fp32")])
-def test_auto_precision_follows_native_bf16(monkeypatch, native, expected):
+@pytest.mark.parametrize("device, native, expected", [
+    ("cuda", True, "bf16"), ("cuda", False, "fp32"), ("cpu", True, "fp32"), ("cpu", False, "fp32"),
+])
+def test_auto_precision_is_bf16_only_on_a_gpu_with_native_bf16(monkeypatch, device, native, expected):
     monkeypatch.setattr(mlp_module, "native_bf16", lambda device_type=None: native)
-    assert check_precision("auto") == expected
-    assert check_precision("fp32") == "fp32" and check_precision("bf16") == "bf16"  # explicit values stay
+    assert check_precision("auto", device) == expected
+    assert check_precision("fp32", device) == "fp32" and check_precision("bf16", device) == "bf16"  # explicit values stay
+
+
+def test_auto_precision_without_a_device_asks_where_training_runs(monkeypatch):
+    monkeypatch.setattr(mlp_module, "native_bf16", lambda device_type=None: True)
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    assert check_precision("auto") == "fp32"  # a CPU with native bf16 still runs fp32 (docs/method.md)
     assert MLPGeometry(num_layers=2, hidden_dim=32, feature_dim=4, skip_layers=(),
-                       hidden_precision="auto").mlp.hidden_precision == expected
+                       hidden_precision="auto").mlp.hidden_precision == "fp32"
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    assert check_precision("auto") == "bf16"
 
 
 @pytest.mark.parametrize("precision, compiler, expected", [
@@ -40,11 +50,12 @@ def test_auto_softplus_is_fused_only_with_bf16_and_a_compiler(monkeypatch, preci
 def test_auto_reaches_every_softplus_of_a_geometry(monkeypatch):
     monkeypatch.setattr(mlp_module, "native_bf16", lambda device_type=None: True)
     monkeypatch.setattr(softplus_module, "kernel_compiler", lambda device_type=None: True)
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)  # where auto picks bf16
     geometry = HybridGeometry(hidden_dim=32, smooth_dim=8, max_resolution=16, decoder_hidden_dim=16, feature_dim=8,
                               hidden_precision="auto", softplus_impl="auto")
     activations = [m for m in geometry.modules() if isinstance(m, (FusedSoftplus, torch.nn.Softplus))]
     assert activations and all(isinstance(m, FusedSoftplus) for m in activations)
-    monkeypatch.setattr(mlp_module, "native_bf16", lambda device_type=None: False)
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)  # a CPU, even with native bf16: fp32
     geometry = HybridGeometry(hidden_dim=32, smooth_dim=8, max_resolution=16, decoder_hidden_dim=16, feature_dim=8,
                               hidden_precision="auto", softplus_impl="auto")
     assert not any(isinstance(m, FusedSoftplus) for m in geometry.modules())  # fp32: native Softplus
@@ -58,15 +69,17 @@ def test_misspelt_values_are_rejected():
 
 
 def test_resolve_auto_choices_writes_the_choice_into_the_config(monkeypatch):
-    seen = []
-    monkeypatch.setattr(mlp_module, "native_bf16", lambda device_type=None: seen.append(device_type) or True)
-    monkeypatch.setattr(softplus_module, "kernel_compiler", lambda device_type=None: False)
-    cfg = OmegaConf.create({"hidden_precision": "auto", "softplus": "auto", "trainer": {"accelerator": "cpu"},
-                            "system": {"p": "${hidden_precision}"}})
+    monkeypatch.setattr(mlp_module, "native_bf16", lambda device_type=None: True)
+    monkeypatch.setattr(softplus_module, "kernel_compiler", lambda device_type=None: True)
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    config = {"hidden_precision": "auto", "softplus": "auto", "system": {"p": "${hidden_precision}"}}
+    cfg = OmegaConf.create({**config, "trainer": {"accelerator": "auto"}})
     OmegaConf.set_struct(cfg, True)
     resolve_auto_choices(cfg)
-    assert cfg.hidden_precision == "bf16" and cfg.softplus == "native" and cfg.system.p == "bf16"
-    assert seen == ["cpu"]  # accelerator=cpu asks about the CPU even where a GPU is visible
+    assert cfg.hidden_precision == "bf16" and cfg.softplus == "fused" and cfg.system.p == "bf16"
+    cpu = OmegaConf.create({**config, "trainer": {"accelerator": "cpu"}})
+    resolve_auto_choices(cpu)  # accelerator=cpu asks about the CPU even where a GPU is visible
+    assert cpu.hidden_precision == "fp32" and cpu.softplus == "native" and cpu.system.p == "fp32"
     exact = OmegaConf.create({"hidden_precision": "fp32", "softplus": "native", "trainer": {"accelerator": "auto"}})
     resolve_auto_choices(exact)
     assert exact.hidden_precision == "fp32" and exact.softplus == "native"

@@ -1,9 +1,9 @@
 """The MLPs: a plain MLP (colour, normal compensation, hybrid decoder) and the geometric-init SDF MLP
 (NeuS / IGR initialisation, for SDF outputs), both with a choice of hidden-layer precision.
 
-`hidden_precision="bf16"` runs the hidden layers' matmuls under bf16 autocast (AMX on recent x86
-CPUs, tensor cores on GPUs); `"auto"` (the config's default) chooses bf16 where this machine has native
-bf16 matmuls (`ncsdf.utils.hardware.native_bf16`) and fp32 elsewhere. The input and output layers stay
+`hidden_precision="bf16"` runs the hidden layers' matmuls under bf16 autocast (AMX or AVX512-BF16 on
+recent x86 CPUs, tensor cores on GPUs); `"auto"` (the config's default) chooses bf16 on a GPU with native
+bf16 matmuls (`ncsdf.utils.hardware.native_bf16`) and fp32 on CPUs (see `check_precision`). The input and output layers stay
 fp32 (the SDF and its features come out of an fp32 layer), except the colour net's input layer
 (`exact_input=False`). Everything outside the MLPs (encodings, grids, alpha, compositing) stays fp32.
 "fp32" is the exact path.
@@ -19,19 +19,22 @@ import torch
 from torch import nn
 
 from ncsdf.models.softplus import FusedSoftplus, softplus_factory
-from ncsdf.utils.hardware import native_bf16
+from ncsdf.utils.hardware import native_bf16, training_device_type
 
 HIDDEN_PRECISIONS = ("fp32", "bf16", "auto")
 
 
 def check_precision(hidden_precision: str, device_type: str | None = None) -> str:
-    """The precision to run: `hidden_precision` itself, or for "auto" bf16 where bf16 matmuls are native on
-    `device_type` (None: the GPU if there is one, else the CPU; AMX-BF16 / AVX512-BF16 CPUs, GPUs of compute
-    capability 8.0+) and fp32 (the exact path) elsewhere."""
+    """The precision to run: `hidden_precision` itself, or for "auto" bf16 on a GPU with native bf16 matmuls
+    (compute capability 8.0+) and fp32 (the exact path) on CPUs and other GPUs. `device_type` None: the GPU if
+    there is one, else the CPU. On a CPU with native bf16 (AVX512-BF16) bf16 took ~20% off the default step
+    but cost the default run 2.3 F-score points over five seeds, and fp32 gives the same F-score on every CPU
+    measured (docs/results.md, "A CPU with AVX512-BF16"); `hidden_precision=bf16` still runs it there."""
     if hidden_precision not in HIDDEN_PRECISIONS:
         raise ValueError(f"hidden_precision must be one of {HIDDEN_PRECISIONS}, got {hidden_precision!r}")
     if hidden_precision == "auto":
-        return "bf16" if native_bf16(device_type) else "fp32"
+        device = training_device_type(device_type)
+        return "bf16" if device == "cuda" and native_bf16(device) else "fp32"
     return hidden_precision
 
 
