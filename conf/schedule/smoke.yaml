@@ -1,7 +1,8 @@
 # @package _global_
 defaults:
   - override /size: tiny
-# Smoke test: a minute on a CPU, to check that the whole pipeline runs.
+# Smoke test: a minute on a CPU, to check that the whole pipeline runs (on the synthetic room its 200 steps
+# of the tiny networks give no usable surface: F-score 0.000 in fp32, docs/results.md "A CPU with AVX512-BF16").
 schedule:
   stage2_start: 100      # half the run in stage 1
   max_steps: 200
