@@ -11,7 +11,7 @@ positional encoding, every Linear + Softplus and the grid's trilinear interpolat
 pass, so the loss needs only a first-order backward (a lever the speed issue lists). Both compute
 sdf, feature and gradient for the same points, then sdf^2 + feature^2 + eikonal, backward; the script
 checks that both give the same gradient and parameter gradients, and prints the median ms of each,
-alternating. MLP and hybrid geometries with Softplus, in fp32 (the exact path, not `auto`'s bf16).
+alternating. MLP and hybrid geometries with Softplus, in fp32 (the exact path, not bf16).
 """
 
 from __future__ import annotations
