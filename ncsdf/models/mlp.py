@@ -27,9 +27,8 @@ HIDDEN_PRECISIONS = ("fp32", "bf16", "auto")
 def check_precision(hidden_precision: str, device_type: str | None = None) -> str:
     """The precision to run: `hidden_precision` itself, or for "auto" bf16 on a GPU with native bf16 matmuls
     (compute capability 8.0+) and fp32 (the exact path) on CPUs and other GPUs. `device_type` None: the GPU if
-    there is one, else the CPU. On a CPU with native bf16 (AVX512-BF16) bf16 took ~20% off the default step
-    but cost the default run 2.3 F-score points over five seeds, and fp32 gives the same F-score on every CPU
-    measured (docs/results.md, "A CPU with AVX512-BF16"); `hidden_precision=bf16` still runs it there."""
+    there is one, else the CPU. fp32 on CPUs even where bf16 is native: there it cost the default run F-score
+    (docs/method.md, `hidden_precision`); `hidden_precision=bf16` still runs it."""
     if hidden_precision not in HIDDEN_PRECISIONS:
         raise ValueError(f"hidden_precision must be one of {HIDDEN_PRECISIONS}, got {hidden_precision!r}")
     if hidden_precision == "auto":
