@@ -12,6 +12,7 @@ defaults:
   - prior_filter: none      # none | neuris: NeuRIS's image-consistency check of the normal prior
   - method: ncsdf           # a paper's whole setting (conf/method/): ncsdf | neus | volsdf | monosdf_mlp | monosdf_grid | neuris
   - size: cpu               # how big: network widths (after geometry and nc, which it narrows)
+  - optional size_geometry: ${size}_${geometry}   # a size's width for one geometry where it differs (conf/size_geometry/SIZE_GEOMETRY.yaml)
   - schedule: quick          # how long: steps, rays, samples (schedule=paper selects size=paper)
   - logger: csv
   - trainer: default        # Lightning Trainer arguments; trainer=ddp trainer.devices=N: N processes (conf/trainer/ddp.yaml)

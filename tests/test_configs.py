@@ -119,6 +119,19 @@ def _targets(node, found):
     return found
 
 
+def test_cpu_size_narrows_the_hybrids_mlp_branch_to_96_and_leaves_the_other_geometries_at_128():
+    """size=cpu: the hybrid's MLP branch 96 wide (conf/size_geometry/cpu_hybrid.yaml), every other SDF network 128;
+    the other sizes and a command-line width are unaffected."""
+    assert compose_config([]).geometry.hidden_dim == 96
+    assert compose_config(["+row=ours"]).geometry.hidden_dim == 96
+    assert compose_config(["schedule=paper", "size=cpu"]).geometry.hidden_dim == 96
+    for overrides in (["geometry=mlp"], ["geometry=grid"], ["+row=mlp_baseline"], ["method=monosdf_grid"]):
+        assert compose_config(overrides).geometry.hidden_dim == 128, overrides
+    assert compose_config(["geometry.hidden_dim=128"]).geometry.hidden_dim == 128
+    assert compose_config(["schedule=paper"]).geometry.hidden_dim == 256  # size=paper: the geometry's own width
+    assert compose_config(["size=tiny"]).geometry.hidden_dim == 64
+
+
 def test_code_defaults_equal_the_yaml_values():
     """One default per setting: where a YAML states a literal value, the class's default is the same."""
     import importlib
