@@ -2,9 +2,9 @@ import torch
 
 from ncsdf.data.analytic import AnalyticRoom, render_analytic_scene
 from ncsdf.models.color import ColorNet
+from ncsdf.models.density import NeuSDensity as Variance
 from ncsdf.models.encoding import FrequencyEncoding
 from ncsdf.models.geometry import MLPGeometry
-from ncsdf.models.density import NeuSDensity as Variance
 
 
 def test_frequency_encoding_values():
@@ -75,28 +75,76 @@ def test_variance_floor_rises_on_schedule_and_keeps_learned_values_above_it():
 def test_split_sdf_gives_the_values_and_second_order_gradients_of_slicing(monkeypatch):
     """`split_sdf` (one gradient tensor in backward) against the two slices it replaced: bit-identical SDF,
     features, SDF gradient and parameter gradients of an eikonal + feature loss, for every geometry."""
-    from ncsdf.models import geometry as geometry_module
-    from ncsdf.models import grid, hybrid
-
-    def eikonal_outputs(model, x):
-        sdf, feature, grad = model.sdf_and_gradient(x, create_graph=True)
-        loss = ((grad.norm(dim=-1) - 1) ** 2).mean() + feature.square().mean() + sdf.abs().mean()
-        params = torch.autograd.grad(loss, list(model.parameters()), allow_unused=True)
-        return [sdf.detach(), feature.detach(), grad.detach()] + [p for p in params if p is not None]
+    from ncsdf.models import grid, hybrid, mlp
 
     torch.manual_seed(0)
-    models = [MLPGeometry(num_layers=3, hidden_dim=32, feature_dim=8, skip_layers=()),
-              grid.GridGeometry(min_resolution=4, max_resolution=16, feature_dim=8, hidden_dim=32),
+    models = [MLPGeometry(num_layers=3, hidden_dim=32, feature_dim=8, skip_layers=(), sdf_head="joint"),
+              grid.GridGeometry(min_resolution=4, max_resolution=16, feature_dim=8, hidden_dim=32, sdf_head="joint"),
               hybrid.HybridGeometry(hidden_dim=32, smooth_dim=8, max_resolution=16, decoder_hidden_dim=16, feature_dim=8)]
     x = torch.rand(512, 3) * 1.6 - 0.8
     for model in models:
         with torch.no_grad():
             for p in model.parameters():
                 p.add_(0.05 * torch.randn_like(p))
-    split = [eikonal_outputs(model, x) for model in models]
-    for module in (geometry_module, grid, hybrid):
+    split = [_eikonal_and_feature_loss_outputs(model, x) for model in models]
+    for module in (mlp, hybrid):
         monkeypatch.setattr(module, "split_sdf", lambda out: (out[..., :1], out[..., 1:]))
-    sliced = [eikonal_outputs(model, x) for model in models]
+    sliced = [_eikonal_and_feature_loss_outputs(model, x) for model in models]
     for model, a, b in zip(models, split, sliced):
         assert len(a) == len(b) > 3
         assert all(torch.equal(u, v) for u, v in zip(a, b)), type(model).__name__
+
+
+def _eikonal_and_feature_loss_outputs(model, x):
+    """SDF, features, SDF gradient and every parameter's gradient of an eikonal + feature + SDF loss."""
+    sdf, feature, grad = model.sdf_and_gradient(x, create_graph=True)
+    loss = ((grad.norm(dim=-1) - 1) ** 2).mean() + feature.square().mean() + sdf.abs().mean()
+    params = torch.autograd.grad(loss, list(model.parameters()), allow_unused=True)
+    return [sdf.detach(), feature.detach(), grad.detach()] + [p for p in params if p is not None]
+
+
+def test_separate_sdf_head_gives_the_joint_heads_values_and_second_order_gradients():
+    """`sdf_head="separate"` (the SDF row and the feature rows as two products) against the joint output layer it
+    replaces: the same SDF, features, SDF gradient and parameter gradients of an eikonal loss to fp32 rounding, for
+    the MLP geometry (weight-normed, with a skip) and the grid geometry, in fp32 and under bf16 hidden layers; and
+    `sdf()` (up-sampling, mesh export), which skips the feature rows, gives forward's SDF."""
+    from ncsdf.models.grid import GridGeometry
+
+    x = torch.rand(700, 3) * 1.6 - 0.8  # not a multiple of the bf16 row bucket
+    builds = [
+        lambda head, precision: MLPGeometry(num_layers=4, hidden_dim=48, feature_dim=16, skip_layers=(2,),
+                                            hidden_precision=precision, sdf_head=head),
+        lambda head, precision: GridGeometry(min_resolution=4, max_resolution=16, feature_dim=16, hidden_dim=32,
+                                             hidden_precision=precision, sdf_head=head),
+    ]
+    for build in builds:
+        for precision, tol in (("fp32", 1e-5), ("bf16", 1e-5)):
+            torch.manual_seed(0)
+            joint = build("joint", precision)
+            with torch.no_grad():
+                for p in joint.parameters():
+                    p.add_(0.05 * torch.randn_like(p))
+            separate = build("separate", precision)
+            separate.load_state_dict(joint.state_dict())
+            a = _eikonal_and_feature_loss_outputs(joint, x)
+            b = _eikonal_and_feature_loss_outputs(separate, x)
+            name = f"{type(joint).__name__} {precision}"
+            assert len(a) == len(b) == 3 + len(list(joint.parameters())), name
+            for i, (u, v) in enumerate(zip(a, b)):
+                scale = u.abs().max().clamp_min(1e-6)
+                assert u.shape == v.shape and ((u - v).abs().max() / scale) < tol, (name, i, (u - v).abs().max(), scale)
+            assert any(p.abs().max() > 0 for p in a[3:]), name
+            with torch.no_grad():
+                assert torch.equal(separate.sdf(x), separate(x)[0]), name
+                assert torch.allclose(joint.sdf(x), separate.sdf(x), rtol=0, atol=1e-6 * a[0].abs().max()), name
+
+
+def test_sdf_head_rejects_unknown_names_and_the_hybrids_branch_keeps_the_joint_head():
+    import pytest
+
+    from ncsdf.models.hybrid import HybridGeometry
+
+    with pytest.raises(ValueError, match="sdf_head must be one of"):
+        MLPGeometry(num_layers=2, hidden_dim=32, feature_dim=4, skip_layers=(), sdf_head="split")
+    hybrid = HybridGeometry(hidden_dim=32, smooth_dim=8, max_resolution=16, decoder_hidden_dim=16, feature_dim=8)
+    assert hybrid.smooth.mlp.sdf_head == "joint"  # the decoder reads F_smooth: the SDF gradient needs every row

@@ -1,10 +1,11 @@
 # @package _global_
-# The exact path: fp32 hidden layers, nn.Softplus, the per-parameter Adam loop, autograd's grid interpolation, and
+# The exact path: fp32 hidden layers, nn.Softplus, one product for the output layer's rows, the per-parameter Adam loop, autograd's grid interpolation, and
 # the NeuS up-sampling from the network (the paper's computation; the fast paths' departures: docs/method.md).
 defaults:
   - override /upsampling: network
 hidden_precision: fp32
 softplus: native
+sdf_head: joint
 grid_interpolation: autograd
 float32_matmul_precision: highest
 system:

@@ -18,3 +18,4 @@ grid_lr_factor: 10.0       # grid lr = 10 x base lr; our choice (MonoSDF-grid us
 hidden_precision: ${hidden_precision}
 softplus_impl: ${softplus}
 grid_interpolation: ${grid_interpolation}
+sdf_head: ${sdf_head}

@@ -11,3 +11,4 @@ weight_norm: true
 softplus_beta: 100.0
 hidden_precision: ${hidden_precision}
 softplus_impl: ${softplus}
+sdf_head: ${sdf_head}

@@ -2,19 +2,11 @@
 
 from __future__ import annotations
 
-
 import torch
 from torch import nn
 
 from ncsdf.models.encoding import FrequencyEncoding
 from ncsdf.models.mlp import SDFMLP
-
-
-def split_sdf(out: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """A network's output (..., 1 + F) -> (sdf (..., 1), features (..., F)). `split`, not two slices: its
-    backward writes one gradient tensor, where each slice's writes a full-size zero-padded one and adds them
-    (the same values: adding zeros is exact)."""
-    return out.split([1, out.shape[-1] - 1], dim=-1)
 
 
 class Geometry(nn.Module):
@@ -64,6 +56,7 @@ class MLPGeometry(Geometry):
         softplus_beta: float = 100.0,
         hidden_precision: str = "fp32",
         softplus_impl: str = "native",
+        sdf_head: str = "separate",
     ) -> None:
         super().__init__()
         self.feature_dim = feature_dim
@@ -81,7 +74,11 @@ class MLPGeometry(Geometry):
             softplus_beta=softplus_beta,
             hidden_precision=hidden_precision,
             softplus_impl=softplus_impl,
+            sdf_head=sdf_head,
         )
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        return split_sdf(self.mlp(self.encoding(x)))
+        return self.mlp(self.encoding(x))
+
+    def sdf(self, x: torch.Tensor) -> torch.Tensor:
+        return self.mlp.sdf(self.encoding(x))

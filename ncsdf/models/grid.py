@@ -12,9 +12,9 @@ import math
 
 import torch
 
-from ncsdf.models.geometry import Geometry, split_sdf
-from ncsdf.models.mlp import SDFMLP
+from ncsdf.models.geometry import Geometry
 from ncsdf.models.grid_encoding import MultiResGrid
+from ncsdf.models.mlp import SDFMLP
 
 
 class FiniteDifferenceGradient:
@@ -68,6 +68,7 @@ class GridGeometry(Geometry):
         hidden_precision: str = "fp32",
         softplus_impl: str = "native",
         grid_interpolation: str = "autograd",
+        sdf_head: str = "separate",
     ) -> None:
         super().__init__()
         if gradient not in ("analytic", "numerical"):
@@ -89,6 +90,7 @@ class GridGeometry(Geometry):
             softplus_beta=softplus_beta,
             hidden_precision=hidden_precision,
             softplus_impl=softplus_impl,
+            sdf_head=sdf_head,
         )
         cells = self.encoding.cell_sizes()
         self.finite_difference = (
@@ -96,7 +98,10 @@ class GridGeometry(Geometry):
         )
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        return split_sdf(self.decoder(torch.cat([x, self.encoding(x)], dim=-1)))
+        return self.decoder(torch.cat([x, self.encoding(x)], dim=-1))
+
+    def sdf(self, x: torch.Tensor) -> torch.Tensor:
+        return self.decoder.sdf(torch.cat([x, self.encoding(x)], dim=-1))
 
     def sdf_and_gradient(self, x: torch.Tensor, create_graph: bool = True):
         if self.finite_difference is None:

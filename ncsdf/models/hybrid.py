@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import torch
 
-from ncsdf.models.geometry import Geometry, MLPGeometry, split_sdf
+from ncsdf.models.geometry import Geometry, MLPGeometry
 from ncsdf.models.grid_encoding import MultiResGrid
-from ncsdf.models.mlp import MLP, check_precision
+from ncsdf.models.mlp import MLP, check_precision, split_sdf
 from ncsdf.models.softplus import softplus_factory
 
 
@@ -59,6 +59,7 @@ class HybridGeometry(Geometry):
             softplus_beta=softplus_beta,
             hidden_precision=hidden_precision,
             softplus_impl=softplus_impl,
+            sdf_head="joint",  # the SDF gradient runs through F_smooth too (the decoder reads it): no row to skip
         )
         self.grid = MultiResGrid(num_levels, features_per_level, min_resolution, max_resolution, log2_hashmap_size, bound,
                                   interpolation=grid_interpolation)

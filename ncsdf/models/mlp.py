@@ -22,6 +22,14 @@ from ncsdf.models.softplus import FusedSoftplus, softplus_factory
 from ncsdf.utils.hardware import native_bf16, training_device_type
 
 HIDDEN_PRECISIONS = ("fp32", "bf16", "auto")
+SDF_HEADS = ("separate", "joint")
+
+
+def split_sdf(out: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """A network's output (..., 1 + F) -> (sdf (..., 1), features (..., F)). `split`, not two slices: its
+    backward writes one gradient tensor, where each slice's writes a full-size zero-padded one and adds them
+    (the same values: adding zeros is exact)."""
+    return out.split([1, out.shape[-1] - 1], dim=-1)
 
 
 def check_precision(hidden_precision: str, device_type: str | None = None) -> str:
@@ -108,10 +116,16 @@ class MLP(nn.Sequential):
 
 
 class SDFMLP(nn.Module):
-    """Softplus MLP with a mid skip connection and NeuS/IGR geometric initialisation.
+    """Softplus MLP with a mid skip connection and NeuS/IGR geometric initialisation; returns (sdf, features).
 
     `inside_out=True` gives SDF ~ radius - |x| at initialisation: positive around the cameras at the
     centre of the room and negative outside (SDF positive in free space, docs/conventions.md).
+
+    `sdf_head`: how the output layer (one Linear of 1 + F rows) is applied. "joint" multiplies all its rows at once
+    and splits the result. "separate" multiplies the SDF row and the feature rows as two products of the same
+    weights: the SDF gradient that the eikonal and normal losses differentiate then runs through the one SDF row
+    (an outer product) instead of a product with the zero-padded (N, 1 + F) gradient, and `sdf()` (up-sampling,
+    mesh export) skips the feature rows. The same values up to the products' rounding (tests/test_models.py).
     """
 
     def __init__(
@@ -128,8 +142,12 @@ class SDFMLP(nn.Module):
         softplus_beta: float,
         hidden_precision: str = "fp32",
         softplus_impl: str = "native",
+        sdf_head: str = "separate",
     ) -> None:
         super().__init__()
+        if sdf_head not in SDF_HEADS:
+            raise ValueError(f"sdf_head must be one of {SDF_HEADS}, got {sdf_head!r}")
+        self.sdf_head = sdf_head
         self.hidden_precision = check_precision(hidden_precision)
         dims = [in_dim] + [hidden_dim] * num_layers + [out_dim]
         self.skip_layers = set(skip_layers)
@@ -162,13 +180,42 @@ class SDFMLP(nn.Module):
             if i in self.skip_layers and in_dim > n_id:
                 layer.weight[:, -(in_dim - n_id):] = 0.0  # skip-concatenated frequencies start silent
 
-    def forward(self, encoded: torch.Tensor) -> torch.Tensor:
-        if self.hidden_precision == "bf16":  # row counts bucketed (mesh extraction's blocks vary)
-            padded, rows = bucket_rows(encoded)
-            return unbucket_rows(self._layers(padded), rows, encoded)
-        return self._layers(encoded)
+    def forward(self, encoded: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(sdf (..., 1), features (..., F)) at the encoded points."""
+        padded, rows = self._rows(encoded)
+        hidden = self._hidden(padded)
+        out = self.layers[-1]
+        with hidden_autocast(hidden, enabled=False):  # the output layer stays fp32
+            if self.sdf_head == "joint":
+                sdf, features = split_sdf(out(hidden))
+            else:
+                weight, bias = out.weight, out.bias  # (a weight-normed layer computes its weight once)
+                sdf = nn.functional.linear(hidden, weight[:1], bias[:1])
+                features = nn.functional.linear(hidden, weight[1:], bias[1:])
+        return self._unrows(sdf, rows, encoded), self._unrows(features, rows, encoded)
 
-    def _layers(self, encoded: torch.Tensor) -> torch.Tensor:
+    def sdf(self, encoded: torch.Tensor) -> torch.Tensor:
+        """The SDF (..., 1) alone; with `sdf_head="separate"` without computing the feature rows."""
+        if self.sdf_head == "joint":
+            return self.forward(encoded)[0]
+        padded, rows = self._rows(encoded)
+        hidden = self._hidden(padded)
+        out = self.layers[-1]
+        with hidden_autocast(hidden, enabled=False):
+            sdf = nn.functional.linear(hidden, out.weight[:1], out.bias[:1])
+        return self._unrows(sdf, rows, encoded)
+
+    def _rows(self, encoded: torch.Tensor) -> tuple[torch.Tensor, int]:
+        if self.hidden_precision == "bf16":  # row counts bucketed (mesh extraction's blocks vary)
+            return bucket_rows(encoded)
+        return encoded, -1
+
+    @staticmethod
+    def _unrows(h: torch.Tensor, rows: int, encoded: torch.Tensor) -> torch.Tensor:
+        return h if rows < 0 else unbucket_rows(h, rows, encoded)
+
+    def _hidden(self, encoded: torch.Tensor) -> torch.Tensor:
+        """The last hidden layer's activations (fp32), which the output layer reads."""
         h = encoded
         last = len(self.layers) - 1
         mixed = self.hidden_precision == "bf16"
@@ -179,10 +226,8 @@ class SDFMLP(nn.Module):
                     h = torch.cat([h, encoded.to(h.dtype)], dim=-1) * (1.0 / np.sqrt(2.0))
                 else:
                     h = torch.cat([h.to(encoded.dtype), encoded], dim=-1) / np.sqrt(2.0)
-            if mixed and i == last:
-                h = h.float()
-            with hidden_autocast(h, enabled=mixed and 0 < i < last):  # input and output layers stay fp32
-                h = layer(h)
-                if i < last:
-                    h = apply_layer(self.activation, h, next_mixed=mixed and i + 1 < last)
-        return h
+            if i == last:
+                break
+            with hidden_autocast(h, enabled=mixed and 0 < i):  # the input layer stays fp32
+                h = apply_layer(self.activation, layer(h), next_mixed=mixed and i + 1 < last)
+        return h.float() if mixed else h
