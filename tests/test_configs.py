@@ -149,3 +149,13 @@ def test_code_defaults_equal_the_yaml_values():
                 if default is not inspect.Parameter.empty and default != value and (name, key) not in PER_OPTION:
                     mismatches.append(f"{path.relative_to(CONF_DIR)}: {name}.{key} = {value!r}, code default {default!r}")
     assert not mismatches, "\n".join(mismatches)
+
+
+@pytest.mark.parametrize("option", group_options("geometry"))
+def test_compute_exact_builds_the_single_output_product_and_the_default_the_separate_sdf_row(option):
+    """`sdf_head` reaches the SDF networks of the MLP and grid geometries; the hybrid's branch keeps one product."""
+    expected = {"mlp": ("separate", "joint"), "grid": ("separate", "joint"), "hybrid": ("joint", "joint")}[option]
+    for overrides, head in (([], expected[0]), (["compute=exact"], expected[1])):
+        geometry = instantiate(compose_config([f"geometry={option}", *overrides]).system.geometry)
+        network = {"mlp": lambda g: g.mlp, "grid": lambda g: g.decoder, "hybrid": lambda g: g.smooth.mlp}[option](geometry)
+        assert network.sdf_head == head, (option, overrides)
