@@ -206,6 +206,7 @@ class SDFMLP(nn.Module):
         return self._unrows(sdf, rows, encoded)
 
     def _rows(self, encoded: torch.Tensor) -> tuple[torch.Tensor, int]:
+        """(the input the layers read, its real row count, or -1 where rows are not bucketed)."""
         if self.hidden_precision == "bf16":  # row counts bucketed (mesh extraction's blocks vary)
             return bucket_rows(encoded)
         return encoded, -1
