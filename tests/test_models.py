@@ -1,3 +1,4 @@
+import pytest
 import torch
 
 from ncsdf.data.analytic import AnalyticRoom, render_analytic_scene
@@ -140,8 +141,6 @@ def test_separate_sdf_head_gives_the_joint_heads_values_and_second_order_gradien
 
 
 def test_sdf_head_rejects_unknown_names_and_the_hybrids_branch_keeps_the_joint_head():
-    import pytest
-
     from ncsdf.models.hybrid import HybridGeometry
 
     with pytest.raises(ValueError, match="sdf_head must be one of"):

@@ -182,7 +182,16 @@ class SDFMLP(nn.Module):
 
     def forward(self, encoded: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(sdf (..., 1), features (..., F)) at the encoded points."""
-        padded, rows = self._rows(encoded)
+        return self._outputs(encoded, with_features=True)
+
+    def sdf(self, encoded: torch.Tensor) -> torch.Tensor:
+        """The SDF (..., 1) alone; with `sdf_head="separate"` without computing the feature rows."""
+        return self._outputs(encoded, with_features=False)[0]
+
+    def _outputs(self, encoded: torch.Tensor, with_features: bool) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """(sdf, features); features None when not asked for and the head can skip them."""
+        bucketed = self.hidden_precision == "bf16"  # row counts bucketed (mesh extraction's blocks vary)
+        padded, rows = bucket_rows(encoded) if bucketed else (encoded, 0)
         hidden = self._hidden(padded)
         out = self.layers[-1]
         with hidden_autocast(hidden, enabled=False):  # the output layer stays fp32
@@ -191,29 +200,11 @@ class SDFMLP(nn.Module):
             else:
                 weight, bias = out.weight, out.bias  # (a weight-normed layer computes its weight once)
                 sdf = nn.functional.linear(hidden, weight[:1], bias[:1])
-                features = nn.functional.linear(hidden, weight[1:], bias[1:])
-        return self._unrows(sdf, rows, encoded), self._unrows(features, rows, encoded)
-
-    def sdf(self, encoded: torch.Tensor) -> torch.Tensor:
-        """The SDF (..., 1) alone; with `sdf_head="separate"` without computing the feature rows."""
-        if self.sdf_head == "joint":
-            return self.forward(encoded)[0]
-        padded, rows = self._rows(encoded)
-        hidden = self._hidden(padded)
-        out = self.layers[-1]
-        with hidden_autocast(hidden, enabled=False):
-            sdf = nn.functional.linear(hidden, out.weight[:1], out.bias[:1])
-        return self._unrows(sdf, rows, encoded)
-
-    def _rows(self, encoded: torch.Tensor) -> tuple[torch.Tensor, int]:
-        """(the input the layers read, its real row count, or -1 where rows are not bucketed)."""
-        if self.hidden_precision == "bf16":  # row counts bucketed (mesh extraction's blocks vary)
-            return bucket_rows(encoded)
-        return encoded, -1
-
-    @staticmethod
-    def _unrows(h: torch.Tensor, rows: int, encoded: torch.Tensor) -> torch.Tensor:
-        return h if rows < 0 else unbucket_rows(h, rows, encoded)
+                features = nn.functional.linear(hidden, weight[1:], bias[1:]) if with_features else None
+        if bucketed:
+            sdf = unbucket_rows(sdf, rows, encoded)
+            features = None if features is None else unbucket_rows(features, rows, encoded)
+        return sdf, features
 
     def _hidden(self, encoded: torch.Tensor) -> torch.Tensor:
         """The last hidden layer's activations (fp32), which the output layer reads."""
