@@ -159,3 +159,13 @@ def test_compute_exact_builds_the_single_output_product_and_the_default_the_sepa
         geometry = instantiate(compose_config([f"geometry={option}", *overrides]).system.geometry)
         network = {"mlp": lambda g: g.mlp, "grid": lambda g: g.decoder, "hybrid": lambda g: g.smooth.mlp}[option](geometry)
         assert network.sdf_head == head, (option, overrides)
+
+
+@pytest.mark.parametrize("option", ["mlp", "grid"])
+def test_feature_precision_reaches_the_mlp_and_grid_geometries_and_compute_exact_sets_fp32(option):
+    network = {"mlp": lambda g: g.mlp, "grid": lambda g: g.decoder}[option]
+    for overrides, mixed in ((["hidden_precision=bf16", "feature_precision=hidden"], True),
+                             (["hidden_precision=bf16"], False),
+                             (["compute=exact", "hidden_precision=bf16"], False)):
+        geometry = instantiate(compose_config([f"geometry={option}", *overrides]).system.geometry)
+        assert network(geometry).mixed_features is mixed, (option, overrides)

@@ -142,3 +142,76 @@ def test_bf16_row_counts_are_bucketed_without_changing_values_or_gradients(name,
         assert bucketed[0].shape == plain[0].shape and bucketed[0].shape[0] == rows
         for a, b in zip(bucketed, plain):
             torch.testing.assert_close(a, b, rtol=1e-3, atol=1e-5)
+
+
+def _outputs_and_parameter_gradients(model: torch.nn.Module, x: torch.Tensor):
+    sdf, feature, grad = model.sdf_and_gradient(x, create_graph=True)
+    loss = sdf.abs().mean() + ((grad.norm(dim=-1) - 1) ** 2).mean() + feature.float().square().mean()
+    params = torch.autograd.grad(loss, list(model.parameters()), allow_unused=True)
+    return sdf, feature, grad, torch.cat([p.reshape(-1) for p in params if p is not None])
+
+
+@pytest.mark.parametrize("name", ["mlp", "grid"])
+def test_bf16_feature_rows_and_the_fused_skip_join_match_fp32(name):
+    """`feature_precision=hidden` under bf16 (the feature rows as a bf16 product; with the fused Softplus the skip
+    join's 1/sqrt(2) in the layer's weight instead of a pass over the join) against the exact fp32 path, within bf16's
+    tolerance; the features come out in bf16, the SDF and its gradient in fp32 and bit for bit as with fp32 feature rows
+    (the SDF row does not read the feature rows)."""
+    build = {
+        "mlp": lambda **kw: MLPGeometry(num_layers=4, hidden_dim=64, feature_dim=16, skip_layers=(2,), **kw),
+        "grid": lambda **kw: GridGeometry(min_resolution=4, max_resolution=16, feature_dim=16, hidden_dim=32, **kw),
+    }[name]
+    torch.manual_seed(0)
+    exact = build()
+    with torch.no_grad():
+        for p in exact.parameters():
+            p.add_(0.05 * torch.randn_like(p))
+    fast = {precision: build(hidden_precision="bf16", softplus_impl="fused", feature_precision=precision)
+            for precision in ("fp32", "hidden")}
+    for model in fast.values():
+        model.load_state_dict(exact.state_dict())
+    x = torch.rand(2048, 3) * 1.6 - 0.8
+    s0, f0, g0, p0 = _outputs_and_parameter_gradients(exact, x)
+    s1, f1, g1, p1 = _outputs_and_parameter_gradients(fast["hidden"], x)
+    s2, f2, g2, _ = _outputs_and_parameter_gradients(fast["fp32"], x)
+    assert f1.dtype == torch.bfloat16 and f2.dtype == torch.float32 and s1.dtype == g1.dtype == torch.float32
+    assert relative(s1, s0) < REL_VALUE and relative(f1.float(), f0) < REL_VALUE and relative(g1, g0) < REL_VALUE
+    assert relative(p1, p0) < REL_PARAM_GRAD
+    assert torch.equal(s1, s2) and torch.equal(g1, g2)
+    assert not torch.equal(f1.float(), f2)  # the feature rows really ran in bf16
+
+
+def test_feature_precision_is_checked_and_needs_the_separate_sdf_head():
+    with pytest.raises(ValueError, match="feature_precision must be one of"):
+        MLPGeometry(num_layers=2, hidden_dim=32, feature_dim=4, skip_layers=(), feature_precision="bf16")
+    with pytest.raises(ValueError, match="needs sdf_head=separate"):
+        MLPGeometry(num_layers=2, hidden_dim=32, feature_dim=4, skip_layers=(), hidden_precision="bf16",
+                    sdf_head="joint", feature_precision="hidden")
+    exact = MLPGeometry(num_layers=2, hidden_dim=32, feature_dim=4, skip_layers=(), feature_precision="hidden")
+    assert exact(torch.rand(8, 3))[1].dtype == torch.float32  # under fp32 hidden layers "hidden" is fp32
+
+
+def test_colour_net_joins_its_inputs_in_its_input_layers_dtype():
+    """ColorNet casts each input to the dtype its input layer computes in and joins them once: under bf16 the same
+    colours and input gradients, bit for bit, as the fp32 join that autocast rounds; bf16 features into fp32 colour
+    layers give the colours of their fp32 values."""
+    torch.manual_seed(2)
+    n = 1500
+    x, v = torch.rand(n, 3), torch.nn.functional.normalize(torch.randn(n, 3), dim=-1)
+    normal, feature = torch.nn.functional.normalize(torch.randn(n, 3), dim=-1), torch.randn(n, 16)
+    color = ColorNet(feature_dim=16, hidden_dim=64, hidden_precision="bf16")
+    assert color.mlp.input_dtype == torch.bfloat16
+    grads = []
+    for joined_by in ("net", "fp32 join"):
+        normal_in, feature_in = normal.clone().requires_grad_(), feature.clone().requires_grad_()
+        if joined_by == "net":
+            rgb = color(x, v, normal_in, feature_in)
+        else:
+            rgb = torch.sigmoid(color.mlp(torch.cat([x, color.view_encoding(v), normal_in, feature_in], dim=-1)))
+        grads.append((rgb, *torch.autograd.grad(rgb.square().sum(), [normal_in, feature_in])))
+    for a, b in zip(*grads):
+        assert torch.equal(a, b)
+    exact = ColorNet(feature_dim=16, hidden_dim=64)
+    assert exact.mlp.input_dtype == torch.float32
+    half = feature.bfloat16()
+    assert torch.equal(exact(x, v, normal, half), exact(x, v, normal, half.float()))

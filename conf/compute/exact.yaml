@@ -6,6 +6,7 @@ defaults:
 hidden_precision: fp32
 softplus: native
 sdf_head: joint
+feature_precision: fp32
 grid_interpolation: autograd
 float32_matmul_precision: highest
 system:

@@ -19,3 +19,4 @@ hidden_precision: ${hidden_precision}
 softplus_impl: ${softplus}
 grid_interpolation: ${grid_interpolation}
 sdf_head: ${sdf_head}
+feature_precision: ${feature_precision}

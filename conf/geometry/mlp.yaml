@@ -12,3 +12,4 @@ softplus_beta: 100.0
 hidden_precision: ${hidden_precision}
 softplus_impl: ${softplus}
 sdf_head: ${sdf_head}
+feature_precision: ${feature_precision}

@@ -20,5 +20,8 @@ class ColorNet(nn.Module):
                        hidden_precision=hidden_precision, exact_input=False)
 
     def forward(self, x: torch.Tensor, view_dirs: torch.Tensor, normals: torch.Tensor, features: torch.Tensor) -> torch.Tensor:
-        h = torch.cat([x, self.view_encoding(view_dirs), normals, features], dim=-1)
+        parts = (x, self.view_encoding(view_dirs), normals, features)
+        # each part in the dtype the input layer computes in, then one join: under bf16 the join is half the bytes
+        # and no cast pass over it, forward or backward (the same values: autocast would round the fp32 join alike)
+        h = torch.cat([part.to(self.mlp.input_dtype) for part in parts], dim=-1)
         return torch.sigmoid(self.mlp(h))

@@ -57,6 +57,7 @@ class MLPGeometry(Geometry):
         hidden_precision: str = "fp32",
         softplus_impl: str = "native",
         sdf_head: str = "separate",
+        feature_precision: str = "fp32",
     ) -> None:
         super().__init__()
         self.feature_dim = feature_dim
@@ -75,6 +76,7 @@ class MLPGeometry(Geometry):
             hidden_precision=hidden_precision,
             softplus_impl=softplus_impl,
             sdf_head=sdf_head,
+            feature_precision=feature_precision,
         )
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -69,6 +69,7 @@ class GridGeometry(Geometry):
         softplus_impl: str = "native",
         grid_interpolation: str = "autograd",
         sdf_head: str = "separate",
+        feature_precision: str = "fp32",
     ) -> None:
         super().__init__()
         if gradient not in ("analytic", "numerical"):
@@ -91,6 +92,7 @@ class GridGeometry(Geometry):
             hidden_precision=hidden_precision,
             softplus_impl=softplus_impl,
             sdf_head=sdf_head,
+            feature_precision=feature_precision,
         )
         cells = self.encoding.cell_sizes()
         self.finite_difference = (

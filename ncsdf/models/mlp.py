@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
-import numpy as np
 import torch
 from torch import nn
 
@@ -23,6 +22,8 @@ from ncsdf.utils.hardware import native_bf16, training_device_type
 
 HIDDEN_PRECISIONS = ("fp32", "bf16", "auto")
 SDF_HEADS = ("separate", "joint")
+FEATURE_PRECISIONS = ("fp32", "hidden")
+SKIP_SCALE = 1.0 / math.sqrt(2.0)  # the skip connection's join is scaled so that its variance stays that of h
 
 
 def split_sdf(out: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -100,6 +101,12 @@ class MLP(nn.Sequential):
         self.hidden_precision = check_precision(hidden_precision)
         self.exact_input = exact_input
 
+    @property
+    def input_dtype(self) -> torch.dtype:
+        """The dtype the input layer computes in: bf16 for a mixed input layer (`exact_input=False` under bf16),
+        else fp32. A caller that joins several inputs can cast each part to it and join once, in that dtype."""
+        return torch.bfloat16 if self.hidden_precision == "bf16" and not self.exact_input else torch.float32
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if self.hidden_precision == "fp32":
             return super().forward(x)
@@ -143,12 +150,19 @@ class SDFMLP(nn.Module):
         hidden_precision: str = "fp32",
         softplus_impl: str = "native",
         sdf_head: str = "separate",
+        feature_precision: str = "fp32",
     ) -> None:
         super().__init__()
         if sdf_head not in SDF_HEADS:
             raise ValueError(f"sdf_head must be one of {SDF_HEADS}, got {sdf_head!r}")
+        if feature_precision not in FEATURE_PRECISIONS:
+            raise ValueError(f"feature_precision must be one of {FEATURE_PRECISIONS}, got {feature_precision!r}")
         self.sdf_head = sdf_head
         self.hidden_precision = check_precision(hidden_precision)
+        self.mixed_features = feature_precision == "hidden" and self.hidden_precision == "bf16"
+        if self.mixed_features and sdf_head == "joint":
+            raise ValueError("feature_precision=hidden needs sdf_head=separate: the joint head computes the SDF "
+                             "and the features in one fp32 product")
         dims = [in_dim] + [hidden_dim] * num_layers + [out_dim]
         self.skip_layers = set(skip_layers)
         if self.skip_layers and hidden_dim <= in_dim:
@@ -200,7 +214,10 @@ class SDFMLP(nn.Module):
             else:
                 weight, bias = out.weight, out.bias  # (a weight-normed layer computes its weight once)
                 sdf = nn.functional.linear(hidden, weight[:1], bias[:1])
-                features = nn.functional.linear(hidden, weight[1:], bias[1:]) if with_features else None
+                features = None
+                if with_features:
+                    with hidden_autocast(hidden, enabled=self.mixed_features):
+                        features = nn.functional.linear(hidden, weight[1:], bias[1:])
         if bucketed:
             sdf = unbucket_rows(sdf, rows, encoded)
             features = None if features is None else unbucket_rows(features, rows, encoded)
@@ -213,13 +230,20 @@ class SDFMLP(nn.Module):
         mixed = self.hidden_precision == "bf16"
         fused = isinstance(self.activation, FusedSoftplus)
         for i, layer in enumerate(self.layers):
+            join_in_weight = False
             if i in self.skip_layers:
-                if mixed and fused:  # h is bf16 already: join in bf16 (the Linear would cast the join to bf16 anyway)
-                    h = torch.cat([h, encoded.to(h.dtype)], dim=-1) * (1.0 / np.sqrt(2.0))
+                if mixed and fused and i != last:
+                    # h is bf16 already: join in bf16, and scale the layer's weight by 1/sqrt(2) instead of the join
+                    # (one 256 x 256 multiply instead of an elementwise pass over the join, forward and both backwards)
+                    h = torch.cat([h, encoded.to(h.dtype)], dim=-1)
+                    join_in_weight = True
+                elif mixed and fused:
+                    h = torch.cat([h, encoded.to(h.dtype)], dim=-1) * SKIP_SCALE
                 else:
-                    h = torch.cat([h.to(encoded.dtype), encoded], dim=-1) / np.sqrt(2.0)
+                    h = torch.cat([h.to(encoded.dtype), encoded], dim=-1) / math.sqrt(2.0)  # (a division: the exact path's rounding)
             if i == last:
                 break
             with hidden_autocast(h, enabled=mixed and 0 < i):  # the input layer stays fp32
-                h = apply_layer(self.activation, layer(h), next_mixed=mixed and i + 1 < last)
+                z = nn.functional.linear(h, layer.weight * SKIP_SCALE, layer.bias) if join_in_weight else layer(h)
+                h = apply_layer(self.activation, z, next_mixed=mixed and i + 1 < last)
         return h.float() if mixed else h
