@@ -6,6 +6,7 @@
     python benchmarks/step_profile.py --run RUN_DIR [--keep-denormals] [--val-chunks 8192,2048]
     python benchmarks/step_profile.py --ops 20 dataset=analytic/tiny schedule=paper geometry=mlp nc=off ...   # op table
     python benchmarks/step_profile.py --count-ops dataset=analytic/tiny schedule=paper +row=ours   # ops per step
+    python benchmarks/step_profile.py --matmul-floor dataset=analytic/tiny schedule=paper geometry=mlp ...   # matmul floor
 
 A bare loop over the configured system and pixel sampler (no Lightning, no validation), so the
 numbers are the model's own cost. Prints medians in ms per phase as JSON; stage 2 only with nc=on.
@@ -15,7 +16,9 @@ A freshly initialised model is faster than a trained one when subnormal floats a
 backward: each op that computes is at least one kernel launch on a GPU, whose eager launch overhead bounds the
 step there from below however fast the kernels run; view ops (views, transposes, detach) compute nothing. Under
 the counter torch.compile'd kernels (`softplus=fused`, `grid_interpolation=fused`) run as eager ops, so count the
-native paths.
+native paths. `--matmul-floor` records every matrix product of one step (dtype, shape, operand layout) and times
+each one alone, as many times as the step calls it: the step cannot take less than that sum on this machine
+(the products already use every thread), whatever is done about the rest of it.
 """
 
 from __future__ import annotations
@@ -59,6 +62,55 @@ class OpCounter(TorchDispatchMode):
         return func(*args, **(kwargs or {}))
 
 
+MATMULS = {"mm": (0, 1), "addmm": (1, 2), "bmm": (0, 1), "baddbmm": (1, 2)}  # op -> positions of its two factors
+
+
+class MatmulRecorder(TorchDispatchMode):
+    """Records each matrix product dispatched below autograd (forward and backward): its op, dtype, the two
+    factors' shapes and whether each is stored transposed (a product's speed depends on all of these)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.calls: collections.Counter[tuple] = collections.Counter()
+
+    def __torch_dispatch__(self, func, types, args=(), kwargs=None):
+        name = func.overloadpacket.__name__
+        if name in MATMULS:
+            a, b = (args[i] for i in MATMULS[name])
+            layout = tuple(t.dim() >= 2 and t.stride(-1) != 1 for t in (a, b))
+            self.calls[(name, str(a.dtype).replace("torch.", ""), tuple(a.shape), tuple(b.shape), layout)] += 1
+        return func(*args, **(kwargs or {}))
+
+
+def _factor(shape: tuple[int, ...], transposed: bool, dtype: torch.dtype) -> torch.Tensor:
+    if not transposed:
+        return torch.randn(shape, dtype=dtype)
+    return torch.randn(*shape[:-2], shape[-1], shape[-2], dtype=dtype).transpose(-1, -2)
+
+
+def matmul_floor(calls: collections.Counter, repeats: int = 5) -> dict:
+    """Each recorded product timed alone (median of `repeats`), times its count: ms and GFLOP by dtype."""
+    ms: collections.Counter[str] = collections.Counter()
+    gflop: collections.Counter[str] = collections.Counter()
+    for (name, dtype, a_shape, b_shape, layout), count in calls.items():
+        a = _factor(a_shape, layout[0], getattr(torch, dtype))
+        b = _factor(b_shape, layout[1], getattr(torch, dtype))
+        product = torch.bmm if name in ("bmm", "baddbmm") else torch.mm
+        product(a, b)
+        samples = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            product(a, b)
+            samples.append(time.perf_counter() - start)
+        ms[dtype] += statistics.median(samples) * 1000 * count
+        batch = a_shape[0] if len(a_shape) == 3 else 1
+        gflop[dtype] += 2 * batch * a_shape[-2] * a_shape[-1] * b_shape[-1] * count / 1e9
+    return {"matmul_floor_ms": round(sum(ms.values())), "ms_by_dtype": {k: round(v) for k, v in ms.items()},
+            "gflop_by_dtype": {k: round(v, 1) for k, v in gflop.items()},
+            "gflop_per_s_by_dtype": {k: round(gflop[k] / ms[k] * 1000) for k in ms if ms[k] > 0},
+            "products": sum(calls.values())}
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("overrides", nargs="*")
@@ -73,6 +125,9 @@ def main(argv: list[str] | None = None) -> None:
                              "self CPU time, with their call counts")
     parser.add_argument("--count-ops", action="store_true",
                         help="also count the ATen ops of one more step per stage (computing ops and view ops)")
+    parser.add_argument("--matmul-floor", action="store_true",
+                        help="also record the matrix products of one more step per stage and time each alone: the "
+                             "step's floor on this machine")
     args = parser.parse_intermixed_args(argv)
     L.seed_everything(0, verbose=False)
     if args.run is not None:
@@ -126,6 +181,12 @@ def main(argv: list[str] | None = None) -> None:
                 step()
             print(json.dumps({"stage": stage, "computing_ops": sum(counter_mode.computing.values()),
                               "view_ops": counter_mode.views, "most_called": dict(counter_mode.computing.most_common(10)),
+                              "overrides": args.overrides}), flush=True)
+        if args.matmul_floor:
+            recorder = MatmulRecorder()
+            with recorder:
+                step()
+            print(json.dumps({"stage": stage, **matmul_floor(recorder.calls), "threads": torch.get_num_threads(),
                               "overrides": args.overrides}), flush=True)
         med = [statistics.median(t) * 1000 for t in zip(*times)]
         print(json.dumps({"stage": stage, "render_ms": round(med[0]), "losses_ms": round(med[1]),

@@ -144,6 +144,26 @@ def test_step_profile_counts_the_ops_of_the_forward_and_the_backward(capsys):
     assert counts["computing_ops"] >= sum(counts["most_called"].values()) and counts["view_ops"] > 0
 
 
+def test_step_profile_records_each_matrix_product_and_its_flops(capsys):
+    """The matmul recorder sees a known computation's products, backward included, with their dtypes, shapes and
+    operands' layouts; the floor counts their FLOPs exactly; the script prints a step's floor."""
+    profile = load_benchmark("step_profile")
+    recorder = profile.MatmulRecorder()
+    w = torch.randn(32, 16, requires_grad=True)
+    with recorder:
+        (torch.randn(64, 32) @ w).square().sum().backward()  # forward 64x32 @ 32x16; w's gradient 32x64 @ 64x16
+        torch.addmm(torch.zeros(16).bfloat16(), torch.randn(8, 32).bfloat16(), torch.randn(32, 16).bfloat16())
+    assert sum(recorder.calls.values()) == 3
+    assert recorder.calls[("mm", "float32", (64, 32), (32, 16), (False, False))] == 1
+    assert recorder.calls[("mm", "float32", (32, 64), (64, 16), (True, False))] == 1  # x.t() @ grad: x transposed
+    floor = profile.matmul_floor(recorder.calls, repeats=1)
+    assert floor["products"] == 3 and floor["matmul_floor_ms"] >= 0
+    assert floor["gflop_by_dtype"] == {"float32": round(2 * 2 * 64 * 32 * 16 / 1e9, 1), "bfloat16": round(2 * 8 * 32 * 16 / 1e9, 1)}
+    profile.main(TINY_OVERRIDES + ["--steps", "1", "--warmup", "0", "--matmul-floor"])
+    (row,) = [r for r in json_lines(capsys.readouterr().out) if "matmul_floor_ms" in r]
+    assert row["stage"] == 1 and row["products"] >= 12 and row["gflop_by_dtype"]["float32"] > 0
+
+
 def test_step_ab_benchmark_alternates_two_configs(capsys):
     """A bit-identical switch (the backward's pruning) leaves both systems' losses equal after training turns;
     a switch that changes the values (bf16 hidden layers) does not."""
