@@ -164,8 +164,9 @@ def test_compute_exact_builds_the_single_output_product_and_the_default_the_sepa
 @pytest.mark.parametrize("option", ["mlp", "grid"])
 def test_feature_precision_reaches_the_mlp_and_grid_geometries_and_compute_exact_sets_fp32(option):
     network = {"mlp": lambda g: g.mlp, "grid": lambda g: g.decoder}[option]
-    for overrides, mixed in ((["hidden_precision=bf16", "feature_precision=hidden"], True),
-                             (["hidden_precision=bf16"], False),
+    for overrides, mixed in ((["hidden_precision=bf16"], True),  # the default: the hidden layers' precision
+                             (["hidden_precision=bf16", "feature_precision=fp32"], False),
+                             ([], False),  # fp32 hidden layers (auto on a CPU)
                              (["compute=exact", "hidden_precision=bf16"], False)):
         geometry = instantiate(compose_config([f"geometry={option}", *overrides]).system.geometry)
         assert network(geometry).mixed_features is mixed, (option, overrides)

@@ -181,14 +181,16 @@ def test_bf16_feature_rows_and_the_fused_skip_join_match_fp32(name):
     assert not torch.equal(f1.float(), f2)  # the feature rows really ran in bf16
 
 
-def test_feature_precision_is_checked_and_needs_the_separate_sdf_head():
+def test_feature_precision_is_checked_and_applies_to_the_separate_sdf_head_under_bf16():
     with pytest.raises(ValueError, match="feature_precision must be one of"):
         MLPGeometry(num_layers=2, hidden_dim=32, feature_dim=4, skip_layers=(), feature_precision="bf16")
-    with pytest.raises(ValueError, match="needs sdf_head=separate"):
-        MLPGeometry(num_layers=2, hidden_dim=32, feature_dim=4, skip_layers=(), hidden_precision="bf16",
-                    sdf_head="joint", feature_precision="hidden")
-    exact = MLPGeometry(num_layers=2, hidden_dim=32, feature_dim=4, skip_layers=(), feature_precision="hidden")
-    assert exact(torch.rand(8, 3))[1].dtype == torch.float32  # under fp32 hidden layers "hidden" is fp32
+    x = torch.rand(8, 3)
+    for precision, head, dtype in (("fp32", "separate", torch.float32),  # under fp32 hidden layers "hidden" is fp32
+                                   ("bf16", "joint", torch.float32),     # the joint head is one fp32 product
+                                   ("bf16", "separate", torch.bfloat16)):
+        model = MLPGeometry(num_layers=2, hidden_dim=32, feature_dim=4, skip_layers=(), hidden_precision=precision,
+                            sdf_head=head, feature_precision="hidden")
+        assert model(x)[1].dtype == dtype, (precision, head)
 
 
 def test_colour_net_joins_its_inputs_in_its_input_layers_dtype():

@@ -107,16 +107,17 @@ def _eikonal_and_feature_loss_outputs(model, x):
 def test_separate_sdf_head_gives_the_joint_heads_values_and_second_order_gradients():
     """`sdf_head="separate"` (the SDF row and the feature rows as two products) against the joint output layer it
     replaces: the same SDF, features, SDF gradient and parameter gradients of an eikonal loss to fp32 rounding, for
-    the MLP geometry (weight-normed, with a skip) and the grid geometry, in fp32 and under bf16 hidden layers; and
+    the MLP geometry (weight-normed, with a skip) and the grid geometry, in fp32 and under bf16 hidden layers (fp32
+    feature rows: `feature_precision` is tested in tests/test_mixed_precision.py); and
     `sdf()` (up-sampling, mesh export), which skips the feature rows, gives forward's SDF."""
     from ncsdf.models.grid import GridGeometry
 
     x = torch.rand(700, 3) * 1.6 - 0.8  # not a multiple of the bf16 row bucket
     builds = [
         lambda head, precision: MLPGeometry(num_layers=4, hidden_dim=48, feature_dim=16, skip_layers=(2,),
-                                            hidden_precision=precision, sdf_head=head),
+                                            hidden_precision=precision, sdf_head=head, feature_precision="fp32"),
         lambda head, precision: GridGeometry(min_resolution=4, max_resolution=16, feature_dim=16, hidden_dim=32,
-                                             hidden_precision=precision, sdf_head=head),
+                                             hidden_precision=precision, sdf_head=head, feature_precision="fp32"),
     ]
     for build in builds:
         for precision, tol in (("fp32", 1e-5), ("bf16", 1e-5)):

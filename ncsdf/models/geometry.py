@@ -57,7 +57,7 @@ class MLPGeometry(Geometry):
         hidden_precision: str = "fp32",
         softplus_impl: str = "native",
         sdf_head: str = "separate",
-        feature_precision: str = "fp32",
+        feature_precision: str = "hidden",
     ) -> None:
         super().__init__()
         self.feature_dim = feature_dim

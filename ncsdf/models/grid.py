@@ -69,7 +69,7 @@ class GridGeometry(Geometry):
         softplus_impl: str = "native",
         grid_interpolation: str = "autograd",
         sdf_head: str = "separate",
-        feature_precision: str = "fp32",
+        feature_precision: str = "hidden",
     ) -> None:
         super().__init__()
         if gradient not in ("analytic", "numerical"):

@@ -128,6 +128,10 @@ class SDFMLP(nn.Module):
     `inside_out=True` gives SDF ~ radius - |x| at initialisation: positive around the cameras at the
     centre of the room and negative outside (SDF positive in free space, docs/conventions.md).
 
+    `feature_precision` ("fp32" | "hidden"): with the separate head, the feature rows' product in fp32 or at the
+    hidden layers' precision (bf16 under bf16: the colour net's input layer reads them in bf16 anyway); the SDF row
+    is always an fp32 product.
+
     `sdf_head`: how the output layer (one Linear of 1 + F rows) is applied. "joint" multiplies all its rows at once
     and splits the result. "separate" multiplies the SDF row and the feature rows as two products of the same
     weights: the SDF gradient that the eikonal and normal losses differentiate then runs through the one SDF row
@@ -150,7 +154,7 @@ class SDFMLP(nn.Module):
         hidden_precision: str = "fp32",
         softplus_impl: str = "native",
         sdf_head: str = "separate",
-        feature_precision: str = "fp32",
+        feature_precision: str = "hidden",
     ) -> None:
         super().__init__()
         if sdf_head not in SDF_HEADS:
@@ -159,10 +163,8 @@ class SDFMLP(nn.Module):
             raise ValueError(f"feature_precision must be one of {FEATURE_PRECISIONS}, got {feature_precision!r}")
         self.sdf_head = sdf_head
         self.hidden_precision = check_precision(hidden_precision)
-        self.mixed_features = feature_precision == "hidden" and self.hidden_precision == "bf16"
-        if self.mixed_features and sdf_head == "joint":
-            raise ValueError("feature_precision=hidden needs sdf_head=separate: the joint head computes the SDF "
-                             "and the features in one fp32 product")
+        # the joint head is one fp32 product of the SDF row and the feature rows, whatever feature_precision says
+        self.mixed_features = feature_precision == "hidden" and self.hidden_precision == "bf16" and sdf_head == "separate"
         dims = [in_dim] + [hidden_dim] * num_layers + [out_dim]
         self.skip_layers = set(skip_layers)
         if self.skip_layers and hidden_dim <= in_dim:
