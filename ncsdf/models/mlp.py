@@ -4,8 +4,9 @@
 `hidden_precision="bf16"` runs the hidden layers' matmuls under bf16 autocast (AMX or AVX512-BF16 on
 recent x86 CPUs, tensor cores on GPUs); `"auto"` (the config's default) chooses bf16 on a GPU with native
 bf16 matmuls (`ncsdf.utils.hardware.native_bf16`) and fp32 on CPUs (see `check_precision`). The input and
-output layers stay fp32 (the SDF and its features come out of an fp32 layer), except the colour net's input
-layer (`exact_input=False`). Everything outside the MLPs (encodings, grids, alpha, compositing) stays fp32.
+output layers stay fp32 (the SDF comes out of an fp32 product), except the colour net's input layer
+(`exact_input=False`) and, with `feature_precision="hidden"`, the SDF networks' feature rows, which the colour
+net reads in bf16. Everything outside the MLPs (encodings, grids, alpha, compositing) stays fp32.
 "fp32" is the exact path.
 """
 
