@@ -235,13 +235,13 @@ class SDFMLP(nn.Module):
         for i, layer in enumerate(self.layers):
             join_in_weight = False
             if i in self.skip_layers:
-                if mixed and fused and i != last:
-                    # h is bf16 already: join in bf16, and scale the layer's weight by 1/sqrt(2) instead of the join
-                    # (one 256 x 256 multiply instead of an elementwise pass over the join, forward and both backwards)
+                if mixed and fused:  # h is bf16 already: join in bf16
                     h = torch.cat([h, encoded.to(h.dtype)], dim=-1)
-                    join_in_weight = True
-                elif mixed and fused:
-                    h = torch.cat([h, encoded.to(h.dtype)], dim=-1) * SKIP_SCALE
+                    # the layer's weight scaled by 1/sqrt(2) instead of the join: one 256 x 256 multiply instead of
+                    # an elementwise pass over the join, forward and in both backwards (the output layer reads it as is)
+                    join_in_weight = i != last
+                    if not join_in_weight:
+                        h = h * SKIP_SCALE
                 else:
                     h = torch.cat([h.to(encoded.dtype), encoded], dim=-1) / math.sqrt(2.0)  # (a division: the exact path's rounding)
             if i == last:
