@@ -80,6 +80,22 @@ def test_bf16_matches_fp32_on_the_gpu():
     assert float(angle.mean()) < 1.0
 
 
+def test_bf16_feature_rows_on_the_gpu():
+    """feature_precision=hidden under bf16 (the default there) against fp32 feature rows on the device: the SDF and its
+    gradient unchanged (the SDF row does not read the feature rows), the features in bf16 within bf16's tolerance."""
+    from ncsdf.models.geometry import MLPGeometry
+
+    torch.manual_seed(0)
+    models = {p: MLPGeometry(hidden_dim=128, hidden_precision="bf16", feature_precision=p).to(DEVICE)
+              for p in ("fp32", "hidden")}
+    models["hidden"].load_state_dict(models["fp32"].state_dict())
+    x = torch.rand(65536, 3, device=DEVICE) * 1.6 - 0.8
+    (s0, f0, g0), (s1, f1, g1) = (models[p].sdf_and_gradient(x, create_graph=False) for p in ("fp32", "hidden"))
+    assert f0.dtype == torch.float32 and f1.dtype == torch.bfloat16
+    assert torch.allclose(s1, s0, rtol=0, atol=1e-6) and torch.allclose(g1, g0, rtol=0, atol=1e-5)
+    assert float((f1.float() - f0).norm() / f0.norm()) < 0.03
+
+
 def eikonal_results(model: torch.nn.Module) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """SDF, SDF gradient and the parameters' gradient of |sdf| + eikonal on fixed points in [-0.8, 0.8]^3."""
     x = torch.rand(65536, 3, device=DEVICE, generator=torch.Generator(DEVICE).manual_seed(0)) * 1.6 - 0.8
