@@ -91,7 +91,7 @@ def _factor(shape: tuple[int, ...], transposed: bool, dtype: torch.dtype) -> tor
 def matmul_floor(calls: collections.Counter, repeats: int = 5) -> dict:
     """Each recorded product timed alone (median of `repeats`), times its count: ms and GFLOP by dtype."""
     ms: collections.Counter[str] = collections.Counter()
-    gflop: collections.Counter[str] = collections.Counter()
+    flop: collections.Counter[str] = collections.Counter()
     for (name, dtype, a_shape, b_shape, layout), count in calls.items():
         a = _factor(a_shape, layout[0], getattr(torch, dtype))
         b = _factor(b_shape, layout[1], getattr(torch, dtype))
@@ -104,10 +104,10 @@ def matmul_floor(calls: collections.Counter, repeats: int = 5) -> dict:
             samples.append(time.perf_counter() - start)
         ms[dtype] += statistics.median(samples) * 1000 * count
         batch = a_shape[0] if len(a_shape) == 3 else 1
-        gflop[dtype] += 2 * batch * a_shape[-2] * a_shape[-1] * b_shape[-1] * count / 1e9
+        flop[dtype] += 2 * batch * a_shape[-2] * a_shape[-1] * b_shape[-1] * count
     return {"matmul_floor_ms": round(sum(ms.values())), "ms_by_dtype": {k: round(v) for k, v in ms.items()},
-            "gflop_by_dtype": {k: round(v, 1) for k, v in gflop.items()},
-            "gflop_per_s_by_dtype": {k: round(gflop[k] / ms[k] * 1000) for k in ms if ms[k] > 0},
+            "gflop_by_dtype": {k: round(v / 1e9, 3) for k, v in flop.items()},
+            "gflop_per_s_by_dtype": {k: round(flop[k] / 1e6 / ms[k]) for k in ms if ms[k] > 0},
             "products": sum(calls.values())}
 
 

@@ -149,16 +149,17 @@ def test_step_profile_records_each_matrix_product_and_its_flops(capsys):
     operands' layouts; the floor counts their FLOPs exactly; the script prints a step's floor."""
     profile = load_benchmark("step_profile")
     recorder = profile.MatmulRecorder()
-    w = torch.randn(32, 16, requires_grad=True)
+    w = torch.randn(512, 256, requires_grad=True)
     with recorder:
-        (torch.randn(64, 32) @ w).square().sum().backward()  # forward 64x32 @ 32x16; w's gradient 32x64 @ 64x16
-        torch.addmm(torch.zeros(16).bfloat16(), torch.randn(8, 32).bfloat16(), torch.randn(32, 16).bfloat16())
+        (torch.randn(1024, 512) @ w).square().sum().backward()  # forward 1024x512 @ 512x256; w's gradient 512x1024 @ 1024x256
+        torch.addmm(torch.zeros(256).bfloat16(), torch.randn(128, 512).bfloat16(), torch.randn(512, 256).bfloat16())
     assert sum(recorder.calls.values()) == 3
-    assert recorder.calls[("mm", "float32", (64, 32), (32, 16), (False, False))] == 1
-    assert recorder.calls[("mm", "float32", (32, 64), (64, 16), (True, False))] == 1  # x.t() @ grad: x transposed
+    assert recorder.calls[("mm", "float32", (1024, 512), (512, 256), (False, False))] == 1
+    assert recorder.calls[("mm", "float32", (512, 1024), (1024, 256), (True, False))] == 1  # x.t() @ grad: x transposed
     floor = profile.matmul_floor(recorder.calls, repeats=1)
     assert floor["products"] == 3 and floor["matmul_floor_ms"] >= 0
-    assert floor["gflop_by_dtype"] == {"float32": round(2 * 2 * 64 * 32 * 16 / 1e9, 1), "bfloat16": round(2 * 8 * 32 * 16 / 1e9, 1)}
+    # 2 m k n per product: 0.268 GFLOP for each fp32 one, 0.034 for the bf16 one
+    assert floor["gflop_by_dtype"] == {"float32": 0.537, "bfloat16": 0.034}
     profile.main(TINY_OVERRIDES + ["--steps", "1", "--warmup", "0", "--matmul-floor"])
     (row,) = [r for r in json_lines(capsys.readouterr().out) if "matmul_floor_ms" in r]
     assert row["stage"] == 1 and row["products"] >= 12 and row["gflop_by_dtype"]["float32"] > 0
