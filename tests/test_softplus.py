@@ -147,3 +147,63 @@ def test_a_change_of_precision_inside_the_kernel(compile, z_dtype, out_dtype):
     torch.testing.assert_close(d1.double(), d0.detach(), rtol=8e-3, atol=1e-3)
     torch.testing.assert_close(dd1.double(), dd0, rtol=8e-3, atol=0.1)  # beta s (1 - s) w peaks near 37
     assert dd0.abs().max() > 20
+
+
+@pytest.mark.parametrize("compile,dtype", [(False, torch.float64), (True, torch.float32), (True, torch.bfloat16)])
+def test_the_fused_accumulation_equals_the_two_passes_it_replaces(compile, dtype):
+    """In the second backward z's two gradients (through the first backward's gate and through h) are summed
+    inside one kernel; asked for a graph of that backward, the module sums them as two passes (gate, then add).
+    Both give the same gradient of z, and in fp64 the one nn.Softplus gives."""
+    torch.manual_seed(0)
+    z0 = torch.randn(4096, dtype=torch.float64) * 0.05
+    up = torch.rand(4096, dtype=torch.float64) + 0.5  # weights: the loss reads h and its derivative unevenly
+
+    def z_gradient(act, dtype, graph):
+        z = z0.to(dtype).requires_grad_(True)
+        h = act(z)
+        (dh,) = torch.autograd.grad((h.double() * up).sum(), z, create_graph=True)
+        loss = (h.double() * up).square().sum() + (dh.double() * up).square().sum()
+        (dz,) = torch.autograd.grad(loss, z, create_graph=graph)
+        return dz.detach().double()
+
+    fused = FusedSoftplus(BETA, compile=compile)
+    one_pass, two_passes = z_gradient(fused, dtype, False), z_gradient(fused, dtype, True)
+    if dtype == torch.bfloat16:  # two roundings against one: within bf16's spacing of the larger term
+        torch.testing.assert_close(one_pass, two_passes, rtol=2 ** -7, atol=2 ** -7 * float(two_passes.abs().max()))
+    else:
+        torch.testing.assert_close(one_pass, two_passes, rtol=1e-6, atol=1e-9)
+    if dtype == torch.float64:
+        torch.testing.assert_close(one_pass, z_gradient(nn.Softplus(beta=BETA), dtype, False), rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.bfloat16])
+def test_the_saved_sigmoid_keeps_the_slope_where_the_exponential_underflows(dtype):
+    """v = sigmoid(-beta |z|), negated for z < 0: far out on either side (exp(-beta |z|) underflows to 0) the
+    slope is still exactly 1 or 0 and the curvature 0 (below 1e-27 on the positive side, v's floor); at z = 0
+    the slope is 1/2 and the curvature beta / 4; in between both are nn.Softplus's (fp64, on the same z)."""
+    z = torch.tensor([-10.0, -1.0, -0.3, -0.05, 0.0, 0.05, 0.3, 1.0, 10.0], dtype=dtype, requires_grad=True)
+    act = FusedSoftplus(BETA, compile=False)
+    (slope,) = torch.autograd.grad(act(z).sum(), z, create_graph=True)
+    (curvature,) = torch.autograd.grad(slope.sum(), z)
+    z64 = z.detach().double().requires_grad_(True)
+    (slope64,) = torch.autograd.grad(nn.Softplus(beta=BETA)(z64).sum(), z64, create_graph=True)
+    (curvature64,) = torch.autograd.grad(slope64.sum(), z64)
+    assert (slope[0], slope[4], slope[-1]) == (0.0, 0.5, 1.0)
+    assert curvature[0] == 0.0 and curvature[4] == BETA / 4 and 0.0 <= curvature[-1] < 1e-27
+    rtol = 2 ** -7 if dtype == torch.bfloat16 else 1e-6
+    torch.testing.assert_close(slope.detach().double(), slope64.detach(), rtol=rtol, atol=1e-27)
+    # above nn.Softplus's threshold (beta z > 20) its curvature is 0, this one's sigmoid's: below 1e-10 there
+    torch.testing.assert_close(curvature.double(), curvature64, rtol=rtol, atol=1e-10)
+    torch.testing.assert_close(act(z).detach(), nn.Softplus(beta=BETA)(z.detach()), rtol=rtol, atol=1e-9)
+
+
+def test_it_keeps_one_tensor_of_z_size_and_not_z():
+    """Autograd keeps v (z's size and dtype) for the derivatives, not z: the memory it holds per layer is
+    unchanged from keeping z, and z is freed with the forward's other temporaries."""
+    z = (torch.randn(64, 32) * 0.05).requires_grad_(True)
+    saved = []
+    with torch.autograd.graph.saved_tensors_hooks(lambda t: saved.append(t) or t, lambda t: t):
+        FusedSoftplus(BETA, compile=False)(z)
+    assert len(saved) == 1
+    assert saved[0].shape == z.shape and saved[0].dtype == z.dtype
+    assert saved[0].data_ptr() != z.data_ptr()

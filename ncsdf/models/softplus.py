@@ -3,19 +3,36 @@
 The eikonal and normal losses differentiate the SDF gradient, so each Softplus is differentiated twice.
 PyTorch's native double backward of `softplus` recomputes the sigmoid several times and runs a chain of
 separate elementwise kernels (threshold masks, products, casts); with 256-wide layers under bf16 that
-elementwise work costs more than the matmuls. `FusedSoftplus` keeps only z and computes each derivative
-order in one pass from it, s = sigmoid(beta z) recomputed in fp32 inside the kernel:
+elementwise work costs more than the matmuls. `FusedSoftplus` computes the exponential once per activation,
+in the forward kernel, and keeps in place of z one tensor of z's size and dtype from which every derivative
+order follows by products alone:
 
-    h = softplus(z)              dh/dz = s              d(g * s)/dz = g * beta * s * (1 - s)
+    e = exp(-beta |z|)      h = max(z, 0) + log(1 + e) / beta      q = e / (1 + e) = sigmoid(-beta |z|)
+    v = q for z >= 0 (at least 1e-30, so that v > 0 survives e's underflow), -q for z < 0
+    s = dh/dz = 1 - |v| where v > 0, else |v|          s (1 - s) = |v| (1 - |v|)
 
-(Reading z costs what reading a saved s would; it saves writing s, and under bf16 it keeps the curvature
-s (1 - s) exact where s is within bf16's spacing of 1.) A change of precision between layers (fp32 input
-layer -> bf16 hidden layers -> fp32 output layer) happens inside the kernels too: `forward(z, out_dtype)`.
+v keeps the smaller of s and 1 - s, so under bf16 the curvature s (1 - s) keeps bf16's relative precision
+where s is within bf16's spacing of 1. The forward kernel writes h and v; the three derivative kernels read v
+and do no transcendental arithmetic:
 
-Its three elementwise kernels are compiled by `torch.compile` (one fused loop each) when `compile=True`;
+    first backward        g_z = g * s
+    its backward          d g = g' * s,   d z = g' * g * beta s (1 - s)
+    forward path's        d z += d h * s   (one kernel with the accumulation autograd would do as an add)
+
+The last needs both gradients of z at once: `_Softplus` returns v as a second output and the first
+backward's `_Gate` takes v where it would take z, so the gradient that `_Gate` gives "to v" is its gradient
+with respect to z, and `_Softplus.backward` receives it together with d h. v never leaves this module.
+A change of precision between layers (fp32 input layer -> bf16 hidden layers -> fp32 output layer) happens
+inside the kernels too: `forward(z, out_dtype)`.
+
+h uses log(1 + e) where log1p(e) would be exact for e below fp32's spacing at 1 (beta z < -16.6): there h is
+below 6e-10 and comes out 0, an absolute error below 6e-10 (the cost of log1p was a slower forward kernel,
+docs/results.md, "The Softplus kernels from one exponential"). Above beta z > 20 h is z, as nn.Softplus's
+threshold has it.
+
+Its four elementwise kernels are compiled by `torch.compile` (one fused loop each) when `compile=True`;
 `compile=False` runs the same formulas eagerly (the reference for the compiled kernels' tests). Values and
-derivatives equal `nn.Softplus(beta)`'s (tests/test_softplus.py): softplus's own threshold (linear above
-beta z > 20) is kept, and its derivative there is sigmoid's, within 2e-9 of 1.
+derivatives equal `nn.Softplus(beta)`'s (tests/test_softplus.py).
 
 Choose with the top-level `softplus: auto | native | fused` (conf/config.yaml); `native` is nn.Softplus; `auto`
 (the default) is `fused` under bf16 hidden layers where torch.compile can build kernels, where it was measured
@@ -42,32 +59,54 @@ def _wide(t: torch.Tensor) -> torch.Tensor:
     return t.to(torch.promote_types(t.dtype, torch.float32))
 
 
-def _softplus(z: torch.Tensor, beta: float, out_dtype: torch.dtype) -> torch.Tensor:
-    """softplus_beta(z) in out_dtype, computed in at least fp32. torch's softplus, whose compiled loop is cheaper
-    than the formula spelt out (where / log1p / exp): docs/results.md, "The value kernel as torch's own softplus"."""
-    return nn.functional.softplus(_wide(z), beta, THRESHOLD).to(out_dtype)
+MIN_SIGMOID = 1e-30  # v's floor for z >= 0: a normal number in fp32 and bf16, so v > 0 survives exp's underflow
 
 
-def _gate(grad: torch.Tensor, z: torch.Tensor, beta: float) -> torch.Tensor:
-    """First derivative: grad * s(z), in z's dtype."""
-    return (_wide(grad) * torch.sigmoid(_wide(z) * beta)).to(z.dtype)
+def _act(z: torch.Tensor, beta: float, out_dtype: torch.dtype) -> tuple[torch.Tensor, torch.Tensor]:
+    """(softplus_beta(z) in out_dtype, v in z's dtype), both from one exponential computed in at least fp32."""
+    zf = _wide(z)
+    x = zf * beta
+    e = torch.exp(-x.abs())
+    d = 1.0 + e
+    h = torch.where(x > THRESHOLD, zf, (torch.relu(x) + torch.log(d)) / beta)
+    q = e / d
+    return h.to(out_dtype), torch.where(x >= 0, q.clamp_min(MIN_SIGMOID), -q).to(z.dtype)
 
 
-def _gate_backward(grad_out: torch.Tensor, grad: torch.Tensor, z: torch.Tensor,
+def _slope(v: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """(s, |v|) in at least fp32: the Softplus's slope sigmoid(beta z) and the smaller of s and 1 - s."""
+    vf = _wide(v)
+    q = vf.abs()
+    return torch.where(vf > 0, 1.0 - vf, q), q
+
+
+def _gate(grad: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+    """First derivative: grad * s, in z's dtype (v's)."""
+    s, _ = _slope(v)
+    return (_wide(grad) * s).to(v.dtype)
+
+
+def _gate_backward(grad_out: torch.Tensor, grad: torch.Tensor, v: torch.Tensor,
                    beta: float) -> tuple[torch.Tensor, torch.Tensor]:
     """Derivatives of grad * s(z): with respect to grad (grad_out * s, in grad's dtype) and to z
     (grad_out * grad * beta s (1-s), in z's dtype)."""
-    sf = torch.sigmoid(_wide(z) * beta)
-    d_grad = _wide(grad_out) * sf
-    d_z = d_grad * _wide(grad) * (beta * (1.0 - sf))
-    return d_grad.to(grad.dtype), d_z.to(z.dtype)
+    s, q = _slope(v)
+    d_grad = _wide(grad_out) * s
+    d_z = _wide(grad_out) * _wide(grad) * (beta * q * (1.0 - q))
+    return d_grad.to(grad.dtype), d_z.to(v.dtype)
 
 
-_SOURCES = {"act": _softplus, "gate": _gate, "gate_backward": _gate_backward}
+def _accumulate(grad_z: torch.Tensor, grad_h: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+    """z's whole gradient: grad_z (through the first backward's gate) + grad_h * s (through h), in z's dtype."""
+    s, _ = _slope(v)
+    return (_wide(grad_z) + _wide(grad_h) * s).to(v.dtype)
+
+
+_SOURCES = {"act": _act, "gate": _gate, "gate_backward": _gate_backward, "accumulate": _accumulate}
 
 
 def kernel_set(compiled: bool) -> KernelSet:
-    """The three elementwise kernels, eager or compiled."""
+    """The four elementwise kernels, eager or compiled."""
     return KernelSet(_SOURCES, compiled, switch="softplus=fused", fallback="softplus=native (the same values, eager)")
 
 
@@ -76,36 +115,49 @@ _COMPILED = kernel_set(compiled=True)
 
 
 class _Gate(torch.autograd.Function):
-    """g * s(z), the Softplus backward, itself differentiable once more (for the eikonal loss)."""
+    """g * s(z), the Softplus backward, itself differentiable once more (for the eikonal loss). It takes v in
+    place of z: the gradient it returns for v is its gradient with respect to z (module docstring)."""
 
     @staticmethod
-    def forward(ctx, grad, z, beta, kernels):
-        ctx.save_for_backward(grad, z)
+    def forward(ctx, grad, v, beta, kernels):
+        ctx.save_for_backward(grad, v)
         ctx.beta, ctx.kernels = beta, kernels
-        return kernels["gate"](grad, z, beta)
+        return kernels["gate"](grad, v)
 
     @staticmethod
     def backward(ctx, grad_out):
-        grad, z = ctx.saved_tensors
-        d_grad, d_z = ctx.kernels["gate_backward"](grad_out, grad, z, ctx.beta)
+        grad, v = ctx.saved_tensors
+        d_grad, d_z = ctx.kernels["gate_backward"](grad_out, grad, v, ctx.beta)
         return d_grad, d_z, None, None
 
 
 class _Softplus(torch.autograd.Function):
-    @staticmethod
-    def forward(ctx, z, beta, kernels, out_dtype):
-        ctx.save_for_backward(z)
-        ctx.beta, ctx.kernels = beta, kernels
-        return kernels["act"](z, beta, out_dtype)
+    """z -> (h, v): v (module docstring) is the handle through which `_Gate` returns z's second-order gradient."""
 
     @staticmethod
-    def backward(ctx, grad):
-        (z,) = ctx.saved_tensors
-        return _Gate.apply(grad, z, ctx.beta, ctx.kernels), None, None, None
+    def forward(ctx, z, beta, kernels, out_dtype):
+        h, v = kernels["act"](z, beta, out_dtype)
+        ctx.set_materialize_grads(False)  # v has no gradient in the first backward: None, not a tensor of zeros
+        ctx.save_for_backward(v)
+        ctx.beta, ctx.kernels = beta, kernels
+        return h, v
+
+    @staticmethod
+    def backward(ctx, grad_h, grad_v):
+        (v,) = ctx.saved_tensors
+        if grad_h is None:
+            grad_z = grad_v
+        elif grad_v is None:  # the first backward: differentiable again, through _Gate
+            grad_z = _Gate.apply(grad_h, v, ctx.beta, ctx.kernels)
+        elif torch.is_grad_enabled():  # a derivative of the second backward is asked for: the composite
+            grad_z = grad_v + _Gate.apply(grad_h, v, ctx.beta, ctx.kernels)
+        else:  # the second backward: both gradients of z in one pass
+            grad_z = ctx.kernels["accumulate"](grad_v, grad_h, v)
+        return grad_z, None, None, None
 
 
 class FusedSoftplus(nn.Module):
-    """Softplus(beta) with its derivatives computed from the saved z; `compile=True` fuses its kernels."""
+    """Softplus(beta) with its derivatives computed from the saved sigmoid v; `compile=True` fuses its kernels."""
 
     def __init__(self, beta: float = 100.0, compile: bool = True) -> None:
         super().__init__()
@@ -122,7 +174,8 @@ class FusedSoftplus(nn.Module):
             return nn.functional.softplus(z, self.beta).to(out_dtype)
         # Under autocast z arrives in bf16 from the previous Linear; the kernels compute in fp32.
         with torch.autocast(z.device.type, enabled=False):
-            return _Softplus.apply(z, self.beta, self.kernels, out_dtype)
+            h, _ = _Softplus.apply(z, self.beta, self.kernels, out_dtype)
+        return h
 
     def extra_repr(self) -> str:
         return f"beta={self.beta}, compiled={self.kernels.compiled}"
