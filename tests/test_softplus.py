@@ -197,13 +197,14 @@ def test_the_saved_sigmoid_keeps_the_slope_where_the_exponential_underflows(dtyp
     torch.testing.assert_close(act(z).detach(), nn.Softplus(beta=BETA)(z.detach()), rtol=rtol, atol=1e-9)
 
 
-def test_it_keeps_one_tensor_of_z_size_and_not_z():
-    """Autograd keeps v (z's size and dtype) for the derivatives, not z: the memory it holds per layer is
-    unchanged from keeping z, and z is freed with the forward's other temporaries."""
-    z = (torch.randn(64, 32) * 0.05).requires_grad_(True)
+@pytest.mark.parametrize("dtype", [torch.float32, torch.bfloat16])
+def test_it_keeps_one_fp32_tensor_of_z_size_and_not_z(dtype):
+    """Autograd keeps v (z's size, at least fp32: under bf16 too, for the slope's precision) for the
+    derivatives, not z, which is freed with the forward's other temporaries."""
+    z = (torch.randn(64, 32) * 0.05).to(dtype).requires_grad_(True)
     saved = []
     with torch.autograd.graph.saved_tensors_hooks(lambda t: saved.append(t) or t, lambda t: t):
         FusedSoftplus(BETA, compile=False)(z)
     assert len(saved) == 1
-    assert saved[0].shape == z.shape and saved[0].dtype == z.dtype
+    assert saved[0].shape == z.shape and saved[0].dtype == torch.float32
     assert saved[0].data_ptr() != z.data_ptr()

@@ -4,16 +4,18 @@ The eikonal and normal losses differentiate the SDF gradient, so each Softplus i
 PyTorch's native double backward of `softplus` recomputes the sigmoid several times and runs a chain of
 separate elementwise kernels (threshold masks, products, casts); with 256-wide layers under bf16 that
 elementwise work costs more than the matmuls. `FusedSoftplus` computes the exponential once per activation,
-in the forward kernel, and keeps in place of z one tensor of z's size and dtype from which every derivative
-order follows by products alone:
+in the forward kernel, and keeps in place of z one tensor of z's size (in at least fp32) from which every
+derivative order follows by products alone:
 
     e = exp(-beta |z|)      h = max(z, 0) + log(1 + e) / beta      q = e / (1 + e) = sigmoid(-beta |z|)
     v = q for z >= 0 (at least 1e-30, so that v > 0 survives e's underflow), -q for z < 0
     s = dh/dz = 1 - |v| where v > 0, else |v|          s (1 - s) = |v| (1 - |v|)
 
-v keeps the smaller of s and 1 - s, so under bf16 the curvature s (1 - s) keeps bf16's relative precision
-where s is within bf16's spacing of 1. The forward kernel writes h and v; the three derivative kernels read v
-and do no transcendental arithmetic:
+v keeps the smaller of s and 1 - s, so the curvature s (1 - s) keeps its relative precision where s is within
+fp32's spacing of 1. v is fp32 under bf16 layers too: a bf16 v (half the memory and traffic) rounds the slope
+once more, which made a trained MLP's bf16 parameter gradients measurably further from the exact ones and cost
+the MLP row F-score (docs/results.md, "The Softplus kernels from one exponential"). The forward kernel writes h
+and v; the three derivative kernels read v and do no transcendental arithmetic:
 
     first backward        g_z = g * s
     its backward          d g = g' * s,   d z = g' * g * beta s (1 - s)
@@ -63,43 +65,43 @@ MIN_SIGMOID = 1e-30  # v's floor for z >= 0: a normal number in fp32 and bf16, s
 
 
 def _act(z: torch.Tensor, beta: float, out_dtype: torch.dtype) -> tuple[torch.Tensor, torch.Tensor]:
-    """(softplus_beta(z) in out_dtype, v in z's dtype), both from one exponential computed in at least fp32."""
+    """(softplus_beta(z) in out_dtype, v in at least fp32), both from one exponential computed in at least fp32."""
     zf = _wide(z)
     x = zf * beta
     e = torch.exp(-x.abs())
     d = 1.0 + e
     h = torch.where(x > THRESHOLD, zf, (torch.relu(x) + torch.log(d)) / beta)
     q = e / d
-    return h.to(out_dtype), torch.where(x >= 0, q.clamp_min(MIN_SIGMOID), -q).to(z.dtype)
+    return h.to(out_dtype), torch.where(x >= 0, q.clamp_min(MIN_SIGMOID), -q)
 
 
 def _slope(v: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """(s, |v|) in at least fp32: the Softplus's slope sigmoid(beta z) and the smaller of s and 1 - s."""
+    """(s, |v|): the Softplus's slope sigmoid(beta z) and the smaller of s and 1 - s."""
     vf = _wide(v)
     q = vf.abs()
     return torch.where(vf > 0, 1.0 - vf, q), q
 
 
-def _gate(grad: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
-    """First derivative: grad * s, in z's dtype (v's)."""
+def _gate(grad: torch.Tensor, v: torch.Tensor, z_dtype: torch.dtype) -> torch.Tensor:
+    """First derivative: grad * s, in z's dtype."""
     s, _ = _slope(v)
-    return (_wide(grad) * s).to(v.dtype)
+    return (_wide(grad) * s).to(z_dtype)
 
 
 def _gate_backward(grad_out: torch.Tensor, grad: torch.Tensor, v: torch.Tensor,
                    beta: float) -> tuple[torch.Tensor, torch.Tensor]:
     """Derivatives of grad * s(z): with respect to grad (grad_out * s, in grad's dtype) and to z
-    (grad_out * grad * beta s (1-s), in z's dtype)."""
+    (grad_out * grad * beta s (1-s), in v's dtype: autograd hands it to `_Softplus.backward` as v's gradient)."""
     s, q = _slope(v)
     d_grad = _wide(grad_out) * s
     d_z = _wide(grad_out) * _wide(grad) * (beta * q * (1.0 - q))
     return d_grad.to(grad.dtype), d_z.to(v.dtype)
 
 
-def _accumulate(grad_z: torch.Tensor, grad_h: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+def _accumulate(grad_z: torch.Tensor, grad_h: torch.Tensor, v: torch.Tensor, z_dtype: torch.dtype) -> torch.Tensor:
     """z's whole gradient: grad_z (through the first backward's gate) + grad_h * s (through h), in z's dtype."""
     s, _ = _slope(v)
-    return (_wide(grad_z) + _wide(grad_h) * s).to(v.dtype)
+    return (_wide(grad_z) + _wide(grad_h) * s).to(z_dtype)
 
 
 _SOURCES = {"act": _act, "gate": _gate, "gate_backward": _gate_backward, "accumulate": _accumulate}
@@ -119,16 +121,16 @@ class _Gate(torch.autograd.Function):
     place of z: the gradient it returns for v is its gradient with respect to z (module docstring)."""
 
     @staticmethod
-    def forward(ctx, grad, v, beta, kernels):
+    def forward(ctx, grad, v, beta, kernels, z_dtype):
         ctx.save_for_backward(grad, v)
         ctx.beta, ctx.kernels = beta, kernels
-        return kernels["gate"](grad, v)
+        return kernels["gate"](grad, v, z_dtype)
 
     @staticmethod
     def backward(ctx, grad_out):
         grad, v = ctx.saved_tensors
         d_grad, d_z = ctx.kernels["gate_backward"](grad_out, grad, v, ctx.beta)
-        return d_grad, d_z, None, None
+        return d_grad, d_z, None, None, None
 
 
 class _Softplus(torch.autograd.Function):
@@ -139,20 +141,20 @@ class _Softplus(torch.autograd.Function):
         h, v = kernels["act"](z, beta, out_dtype)
         ctx.set_materialize_grads(False)  # v has no gradient in the first backward: None, not a tensor of zeros
         ctx.save_for_backward(v)
-        ctx.beta, ctx.kernels = beta, kernels
+        ctx.beta, ctx.kernels, ctx.z_dtype = beta, kernels, z.dtype
         return h, v
 
     @staticmethod
     def backward(ctx, grad_h, grad_v):
         (v,) = ctx.saved_tensors
         if grad_h is None:
-            grad_z = grad_v
+            grad_z = None if grad_v is None else grad_v.to(ctx.z_dtype)
         elif grad_v is None:  # the first backward: differentiable again, through _Gate
-            grad_z = _Gate.apply(grad_h, v, ctx.beta, ctx.kernels)
+            grad_z = _Gate.apply(grad_h, v, ctx.beta, ctx.kernels, ctx.z_dtype)
         elif torch.is_grad_enabled():  # a derivative of the second backward is asked for: the composite
-            grad_z = grad_v + _Gate.apply(grad_h, v, ctx.beta, ctx.kernels)
+            grad_z = grad_v.to(ctx.z_dtype) + _Gate.apply(grad_h, v, ctx.beta, ctx.kernels, ctx.z_dtype)
         else:  # the second backward: both gradients of z in one pass
-            grad_z = ctx.kernels["accumulate"](grad_v, grad_h, v)
+            grad_z = ctx.kernels["accumulate"](grad_v, grad_h, v, ctx.z_dtype)
         return grad_z, None, None, None
 
 
