@@ -230,3 +230,27 @@ def test_train_speed_keeps_going_past_a_config_that_fails(capsys):
     assert "+row=grid_baseline" in timed["overrides"] and timed["steps"] == 1 and timed["median_ms"] > 0
     with pytest.raises(Exception, match="num_levels"):
         load_benchmark("train_speed").main(args)
+
+
+def test_softplus_speed_times_both_implementations_on_the_same_activation():
+    rows = load_benchmark("softplus_speed").main(["--rows", "512", "--width", "16", "--repeats", "1", "--dtype", "fp32"])
+    assert [r["softplus"] for r in rows] == ["native", "fused"]
+    for r in rows:
+        assert r["rows"] == 512 and r["width"] == 16 and r["dtype"] == "fp32"
+        assert min(r["forward_ms"], r["first_backward_ms"], r["second_backward_ms"]) > 0
+
+
+def test_gradient_error_is_zero_for_the_exact_path_and_not_for_bf16(finished_run, tmp_path, capsys):
+    """Against the exact path, the exact path itself is 0 off to the last bit and bf16 hidden layers are not; a
+    finished run's weights load into every config (the same architecture); a missing checkpoint is one error."""
+    common = TINY_OVERRIDES + ["nc=on", "sampler=ips", "system.compensation.hidden_dim=16"]
+    checkpoint = rd.checkpoint_path(finished_run)
+    exact, bf16 = load_benchmark("gradient_error").main(
+        common + ["--config", "compute=exact", "--config", "hidden_precision=bf16", "--checkpoint", str(checkpoint)])
+    assert exact["config"] == ["compute=exact"] and bf16["config"] == ["hidden_precision=bf16"]
+    assert exact["geometry_error"] == 0.0 and exact["color_error"] == 0.0
+    assert all(v == 0.0 for v in exact["per_tensor"].values())
+    assert 0.0 < bf16["geometry_error"] < 0.5 and bf16["color_error"] > 0.0
+    assert any(name.startswith("compensation.") for name in bf16["per_tensor"])  # stage 2: f_n is trained too
+    with pytest.raises(SystemExit, match="no such checkpoint"):
+        load_benchmark("gradient_error").main(common + ["--checkpoint", str(tmp_path / "missing.ckpt")])
