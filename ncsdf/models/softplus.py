@@ -28,9 +28,9 @@ A change of precision between layers (fp32 input layer -> bf16 hidden layers -> 
 inside the kernels too: `forward(z, out_dtype)`.
 
 h uses log(1 + e) where log1p(e) would be exact for e below fp32's spacing at 1 (beta z < -16.6): there h is
-below 6e-10 and comes out 0, an absolute error below 6e-10 (the cost of log1p was a slower forward kernel,
-docs/results.md, "The Softplus kernels from one exponential"). Above beta z > 20 h is z, as nn.Softplus's
-threshold has it.
+below 6e-10 and comes out 0, an absolute error below 6e-10. With log the forward kernel, which also writes v,
+costs what torch's softplus alone did (docs/results.md, "The Softplus kernels from one exponential"); log1p made
+it slower. Above beta z > 20 h is z, as nn.Softplus's threshold has it.
 
 Its four elementwise kernels are compiled by `torch.compile` (one fused loop each) when `compile=True`;
 `compile=False` runs the same formulas eagerly (the reference for the compiled kernels' tests). Values and
