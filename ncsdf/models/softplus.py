@@ -93,8 +93,9 @@ def _gate_backward(grad_out: torch.Tensor, grad: torch.Tensor, v: torch.Tensor,
     """Derivatives of grad * s(z): with respect to grad (grad_out * s, in grad's dtype) and to z
     (grad_out * grad * beta s (1-s), in v's dtype: autograd hands it to `_Softplus.backward` as v's gradient)."""
     s, q = _slope(v)
-    d_grad = _wide(grad_out) * s
-    d_z = _wide(grad_out) * _wide(grad) * (beta * q * (1.0 - q))
+    grad_out = _wide(grad_out)
+    d_grad = grad_out * s
+    d_z = grad_out * _wide(grad) * (beta * q * (1.0 - q))
     return d_grad.to(grad.dtype), d_z.to(v.dtype)
 
 
