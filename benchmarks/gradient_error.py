@@ -17,30 +17,26 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 import lightning as L
 import torch
-from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 
-from ncsdf.systems.ncsdf import NCSDFSystem
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import step_ab  # the benchmarks folder is not a package
+
 from ncsdf.train import apply_process_settings
 from ncsdf.utils.numerics import flush_denormals
 
-CONF = Path(__file__).resolve().parents[1] / "conf"
-
 
 def gradients(overrides: list[str], state: dict | None, stage: int) -> dict[str, torch.Tensor]:
-    """One training step's parameter gradients under `overrides`, from `state`'s weights."""
-    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        cfg = compose("config", overrides=overrides)
-    torch.manual_seed(0)
-    system = instantiate(cfg.system)
-    if state is not None:
-        system.load_state_dict(state)
-    if isinstance(system, NCSDFSystem):
-        system.set_stage(stage)
+    """One training step's parameter gradients under `overrides`, from `state`'s weights (all of them)."""
+    cfg, system, _, shared = step_ab.build(overrides, state, stage)  # config, seed-0 system, weights, stage
+    if state is not None and shared != len(state):
+        raise SystemExit(f"gradient_error.py: the checkpoint's weights fit {shared} of its {len(state)} tensors in "
+                         f"the config {' '.join(overrides)}; give the overrides of the run that wrote it")
     apply_process_settings(cfg)
     flush_denormals(True)
     dm = instantiate(cfg.dataset)

@@ -242,7 +242,8 @@ def test_softplus_speed_times_both_implementations_on_the_same_activation():
 
 def test_gradient_error_is_zero_for_the_exact_path_and_not_for_bf16(finished_run, tmp_path, capsys):
     """Against the exact path, the exact path itself is 0 off to the last bit and bf16 hidden layers are not; a
-    finished run's weights load into every config (the same architecture); a missing checkpoint is one error."""
+    finished run's weights load into every config (the same architecture); a missing checkpoint, or one that does
+    not fit the config, is one error."""
     common = TINY_OVERRIDES + ["nc=on", "sampler=ips", "system.compensation.hidden_dim=16"]
     checkpoint = rd.checkpoint_path(finished_run)
     exact, bf16 = load_benchmark("gradient_error").main(
@@ -254,3 +255,5 @@ def test_gradient_error_is_zero_for_the_exact_path_and_not_for_bf16(finished_run
     assert any(name.startswith("compensation.") for name in bf16["per_tensor"])  # stage 2: f_n is trained too
     with pytest.raises(SystemExit, match="no such checkpoint"):
         load_benchmark("gradient_error").main(common + ["--checkpoint", str(tmp_path / "missing.ckpt")])
+    with pytest.raises(SystemExit, match="weights fit"):  # a checkpoint of another architecture (f_n's tensors left over)
+        load_benchmark("gradient_error").main(TINY_OVERRIDES + ["--checkpoint", str(checkpoint)])
