@@ -1,6 +1,7 @@
 """ms per call of one Softplus(100) activation's three passes, as training runs them under the eikonal loss.
 
     python benchmarks/softplus_speed.py [--rows 65536] [--width 256] [--dtype bf16] [--repeats 15]
+    python benchmarks/softplus_speed.py --layer     # a whole hidden layer: its product, bias and activation
 
 One layer's activation, 65536 x 256 by default (512 rays x 128 samples through a 256-wide layer, the equal-work
 step): the forward (h = softplus(z)), the first backward with a graph (the SDF gradient's g * s), and the
@@ -8,6 +9,11 @@ second backward that gives z's gradient through both (what `loss.backward()` doe
 Each `softplus` implementation in one process, alternating, with training's process settings (freed memory
 kept for reuse, subnormals flushed); prints medians as JSON. Runs with any commit's `ncsdf` on `PYTHONPATH`,
 so one implementation can be timed before and after a change of its kernels.
+
+`--layer` times a whole hidden layer instead (width x width weights, under bf16 autocast with `--dtype bf16`, as
+the MLPs run it): nn.Softplus after addmm, the fused Softplus after addmm, and the fused Softplus taking the
+bias itself after a plain product (`ncsdf.models.mlp.dense`, what the MLPs run), with the second backward to the
+layer's input, weight and bias.
 """
 
 from __future__ import annotations
@@ -20,6 +26,7 @@ import time
 import torch
 from torch import nn
 
+from ncsdf.models.mlp import dense
 from ncsdf.models.softplus import FusedSoftplus
 from ncsdf.utils.memory import keep_freed_memory
 from ncsdf.utils.numerics import flush_denormals
@@ -40,12 +47,27 @@ def three_passes(act: nn.Module, z0: torch.Tensor, g1: torch.Tensor, g2: torch.T
     return t1 - t0, t2 - t1, time.perf_counter() - t2
 
 
+def layer_passes(layer, x0: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor, g1: torch.Tensor,
+                 g2: torch.Tensor, g3: torch.Tensor) -> tuple[float, float, float]:
+    """Seconds of (forward, first backward with a graph, second backward to x, weight and bias) of layer(x)."""
+    x = x0.detach().requires_grad_(True)
+    t0 = time.perf_counter()
+    with torch.autocast("cpu", dtype=torch.bfloat16, enabled=x.dtype == torch.bfloat16):
+        h = layer(x, weight, bias)
+    t1 = time.perf_counter()
+    (dx,) = torch.autograd.grad(h, x, grad_outputs=g1, create_graph=True)
+    t2 = time.perf_counter()
+    torch.autograd.grad([h, dx], [x, weight, bias], grad_outputs=[g2, g3])
+    return t1 - t0, t2 - t1, time.perf_counter() - t2
+
+
 def main(argv: list[str] | None = None) -> list[dict]:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--rows", type=int, default=65536)
     parser.add_argument("--width", type=int, default=256)
     parser.add_argument("--dtype", choices=sorted(DTYPES), default="bf16")
     parser.add_argument("--repeats", type=int, default=15)
+    parser.add_argument("--layer", action="store_true", help="time a whole hidden layer (product, bias, activation)")
     args = parser.parse_args(argv)
     keep_freed_memory()
     flush_denormals(True)
@@ -53,20 +75,34 @@ def main(argv: list[str] | None = None) -> list[dict]:
     dtype = DTYPES[args.dtype]
     z, g1, g2, g3 = (torch.randn(args.rows, args.width) * scale for scale in (0.05, 1.0, 1.0, 1.0))
     z, g1, g2, g3 = (t.to(dtype) for t in (z, g1, g2, g3))
-    acts = {"native": nn.Softplus(beta=100.0), "fused": FusedSoftplus(beta=100.0, compile=True)}
-    times: dict[str, list[tuple[float, float, float]]] = {name: [] for name in acts}
-    for name, act in acts.items():  # warm-up: the fused kernels compile on their first calls
-        three_passes(act, z, g1, g2, g3)
-        three_passes(act, z, g1, g2, g3)
+    if args.layer:
+        layer = nn.Linear(args.width, args.width)
+        weight, bias = layer.weight, layer.bias
+        native, fused = nn.Softplus(beta=100.0), FusedSoftplus(beta=100.0, compile=True)
+        out_dtype = dtype  # the next hidden layer reads the activation in the layer's dtype
+        impls = {
+            "native": lambda x, w, b: native(nn.functional.linear(x, w, b)),
+            "fused_after_addmm": lambda x, w, b: fused(nn.functional.linear(x, w, b), out_dtype),
+            "fused": lambda x, w, b: dense(layer, x, fused, next_mixed=dtype == torch.bfloat16),
+        }
+        passes = lambda impl: layer_passes(impl, z, weight, bias, g1, g2, g3)
+    else:
+        impls = {"native": nn.Softplus(beta=100.0), "fused": FusedSoftplus(beta=100.0, compile=True)}
+        passes = lambda impl: three_passes(impl, z, g1, g2, g3)
+    times: dict[str, list[tuple[float, float, float]]] = {name: [] for name in impls}
+    for impl in impls.values():  # warm-up: the fused kernels compile on their first calls
+        passes(impl)
+        passes(impl)
     for _ in range(args.repeats):
-        for name, act in acts.items():
-            times[name].append(three_passes(act, z, g1, g2, g3))
+        for name, impl in impls.items():
+            times[name].append(passes(impl))
     rows = []
     for name, runs in times.items():
         med = [statistics.median(t) * 1000 for t in zip(*runs)]
         rows.append({"softplus": name, "forward_ms": round(med[0], 1), "first_backward_ms": round(med[1], 1),
                      "second_backward_ms": round(med[2], 1), "total_ms": round(statistics.median(map(sum, runs)) * 1000, 1),
-                     "rows": args.rows, "width": args.width, "dtype": args.dtype, "threads": torch.get_num_threads()})
+                     "rows": args.rows, "width": args.width, "dtype": args.dtype, "layer": args.layer,
+                     "threads": torch.get_num_threads()})
         print(json.dumps(rows[-1]), flush=True)
     return rows
 
