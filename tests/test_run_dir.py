@@ -240,6 +240,15 @@ def test_softplus_speed_times_both_implementations_on_the_same_activation():
         assert min(r["forward_ms"], r["first_backward_ms"], r["second_backward_ms"]) > 0
 
 
+def test_softplus_speed_times_a_whole_layer_three_ways():
+    rows = load_benchmark("softplus_speed").main(["--layer", "--rows", "512", "--width", "16", "--repeats", "1",
+                                                  "--dtype", "bf16"])
+    assert [r["softplus"] for r in rows] == ["native", "fused_after_addmm", "fused"]
+    for r in rows:
+        assert r["layer"] and r["rows"] == 512 and r["dtype"] == "bf16"
+        assert min(r["forward_ms"], r["first_backward_ms"], r["second_backward_ms"]) > 0
+
+
 def test_gradient_error_is_zero_for_the_exact_path_and_not_for_bf16(finished_run, tmp_path, capsys):
     """Against the exact path, the exact path itself is 0 off to the last bit and bf16 hidden layers are not; a
     finished run's weights load into every config (the same architecture); a missing checkpoint, or one that does
