@@ -10,10 +10,9 @@ Each `softplus` implementation in one process, alternating, with training's proc
 kept for reuse, subnormals flushed); prints medians as JSON. Runs with any commit's `ncsdf` on `PYTHONPATH`,
 so one implementation can be timed before and after a change of its kernels.
 
-`--layer` times a whole hidden layer instead (width x width weights, under bf16 autocast with `--dtype bf16`, as
-the MLPs run it): nn.Softplus after addmm, the fused Softplus after addmm, and the fused Softplus taking the
-bias itself after a plain product (`ncsdf.models.mlp.dense`, what the MLPs run), with the second backward to the
-layer's input, weight and bias.
+`--layer` times a whole hidden layer instead (its product with width x width weights and bias, under bf16
+autocast with `--dtype bf16`, as the MLPs run it, then the activation), with the second backward to the layer's
+input, weight and bias.
 """
 
 from __future__ import annotations
@@ -26,7 +25,6 @@ import time
 import torch
 from torch import nn
 
-from ncsdf.models.mlp import dense
 from ncsdf.models.softplus import FusedSoftplus
 from ncsdf.utils.memory import keep_freed_memory
 from ncsdf.utils.numerics import flush_denormals
@@ -82,8 +80,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
         out_dtype = dtype  # the next hidden layer reads the activation in the layer's dtype
         impls = {
             "native": lambda x, w, b: native(nn.functional.linear(x, w, b)),
-            "fused_after_addmm": lambda x, w, b: fused(nn.functional.linear(x, w, b), out_dtype),
-            "fused": lambda x, w, b: dense(layer, x, fused, next_mixed=dtype == torch.bfloat16),
+            "fused": lambda x, w, b: fused(nn.functional.linear(x, w, b), out_dtype),
         }
         passes = lambda impl: layer_passes(impl, z, weight, bias, g1, g2, g3)
     else:

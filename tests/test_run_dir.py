@@ -240,10 +240,10 @@ def test_softplus_speed_times_both_implementations_on_the_same_activation():
         assert min(r["forward_ms"], r["first_backward_ms"], r["second_backward_ms"]) > 0
 
 
-def test_softplus_speed_times_a_whole_layer_three_ways():
+def test_softplus_speed_times_a_whole_layer_both_ways():
     rows = load_benchmark("softplus_speed").main(["--layer", "--rows", "512", "--width", "16", "--repeats", "1",
                                                   "--dtype", "bf16"])
-    assert [r["softplus"] for r in rows] == ["native", "fused_after_addmm", "fused"]
+    assert [r["softplus"] for r in rows] == ["native", "fused"]
     for r in rows:
         assert r["layer"] and r["rows"] == 512 and r["dtype"] == "bf16"
         assert min(r["forward_ms"], r["first_backward_ms"], r["second_backward_ms"]) > 0

@@ -6,13 +6,11 @@ from __future__ import annotations
 
 import pytest
 import torch
-import torch.utils._python_dispatch
 from torch import nn
 
 from ncsdf.models.geometry import MLPGeometry
 from ncsdf.models.grid import GridGeometry
 from ncsdf.models.hybrid import HybridGeometry
-from ncsdf.models.mlp import apply_layer
 from ncsdf.models.softplus import FusedSoftplus, softplus_factory
 
 BETA = 100.0
@@ -98,8 +96,7 @@ BF16_GEOMETRIES = {
 
 @pytest.mark.parametrize("name", sorted(BF16_GEOMETRIES))
 def test_fused_under_bf16_autocast_matches_native_under_bf16(name):
-    """Under bf16 the fused Softplus also takes each hidden layer's bias (the product without it: mlp.dense), in
-    the SDF MLPs and in the plain MLPs of the grid and hybrid decoders."""
+    """Under bf16, in the SDF MLPs and in the plain MLPs of the grid and hybrid decoders."""
     native, fused = perturbed_pair(BF16_GEOMETRIES[name])
     x = torch.rand(2048, 3) * 1.6 - 0.8
     s0, g0, p0 = eikonal_step(native, x)
@@ -223,85 +220,3 @@ def test_it_keeps_one_fp32_tensor_of_z_size_and_not_z(dtype):
     assert saved[0].shape == z.shape and saved[0].dtype == torch.float32
     assert saved[0].data_ptr() != z.data_ptr()
 
-
-BIAS_CASES = [(False, torch.float64), (True, torch.float32), (True, torch.bfloat16)]
-
-
-@pytest.mark.parametrize("compile,dtype", BIAS_CASES)
-def test_a_bias_added_in_the_kernel_equals_adding_it_first(compile, dtype):
-    """FusedSoftplus(z, bias=b) (the layer's product then without its bias: mlp.dense) against nn.Softplus(z + b)
-    in fp64: the value, the first derivative, and a loss on both's gradients with respect to z and to b (the second
-    backward), with and without gradients. The bias stays fp32 under bf16 z, as the layers' parameters do."""
-    torch.manual_seed(0)
-    z0 = torch.randn(512, 48, dtype=torch.float64) * 0.02  # beta (z + b) within +-20: below nn.Softplus's threshold,
-    b0 = torch.randn(48, dtype=torch.float64) * 0.02       # above which its slope is 1 and this one's 1 - exp(-beta z)
-    up = torch.rand(512, 48, dtype=torch.float64) + 0.5
-
-    def run(act, z_dtype, b_dtype):
-        z = z0.to(z_dtype).requires_grad_(True)
-        b = b0.to(b_dtype).requires_grad_(True)
-        h = act(z, b)
-        (dh,) = torch.autograd.grad((h.double() * up).sum(), z, create_graph=True)
-        loss = (h.double() * up).square().sum() + (dh.double() * up).square().sum()
-        dz, db = torch.autograd.grad(loss, [z, b])
-        (db_first,) = torch.autograd.grad(act(z, b).double().mul(up).sum(), b)  # a first-order bias gradient
-        with torch.no_grad():
-            value = act(z, b)
-        return [t.detach().double() for t in (h, dh, dz, db, db_first, value)], (h, dz, db)
-
-    fused = FusedSoftplus(BETA, compile=compile)
-    b_dtype = torch.promote_types(dtype, torch.float32)
-    got, (h, dz, db) = run(lambda z, b: fused(z, bias=b), dtype, b_dtype)
-    want, _ = run(lambda z, b: nn.Softplus(beta=BETA)(z + b), torch.float64, torch.float64)
-    assert float((z0 + b0).abs().max()) * BETA < 20
-    assert h.dtype == dtype and dz.dtype == dtype and db.dtype == b_dtype
-    assert want[2].abs().max() > 1 and want[3].abs().max() > 1  # the second-order terms were really exercised
-    tol = {torch.float64: 1e-10, torch.float32: 1e-5, torch.bfloat16: 2 ** -7}[dtype]
-    for name, g, w in zip(("h", "dh", "dz", "db", "db first order", "value without gradients"), got, want):
-        scale = float(w.abs().max())
-        # bf16: one rounding of each result, 2^-9 relative (the bias sums accumulate in fp32, rounded once)
-        torch.testing.assert_close(g, w, rtol=tol, atol=tol * scale, msg=lambda m, name=name: f"{name}: {m}")
-
-
-def test_eager_kernels_with_a_bias_pass_gradcheck_and_gradgradcheck():
-    z = (torch.randn(16, 4, dtype=torch.float64) * 0.05).requires_grad_(True)
-    b = (torch.randn(4, dtype=torch.float64) * 0.05).requires_grad_(True)
-    act = FusedSoftplus(BETA, compile=False)
-    assert torch.autograd.gradcheck(lambda z, b: act(z, bias=b), (z, b))
-    assert torch.autograd.gradgradcheck(lambda z, b: act(z, bias=b), (z, b))
-
-
-class _SumCounter(torch.utils._python_dispatch.TorchDispatchMode):
-    """Counts the sums over dimensions dispatched (the bias gradient is one)."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.sums = 0
-
-    def __torch_dispatch__(self, func, types, args=(), kwargs=None):
-        if func.overloadpacket is torch.ops.aten.sum:
-            self.sums += 1
-        return func(*args, **(kwargs or {}))
-
-
-def test_the_bias_gradient_is_summed_only_where_the_backward_goes_on_to_the_bias():
-    """The first backward (the SDF's gradient with respect to the points) does not sum z's gradient for the
-    bias, as addmm's backward does not; a backward to the parameters does, with the sum of z's gradient."""
-    torch.manual_seed(0)
-    x = torch.randn(256, 8, requires_grad=True)
-    layer = nn.Linear(8, 16)
-    act = FusedSoftplus(BETA, compile=False)
-    total = act(nn.functional.linear(x, layer.weight), bias=layer.bias).sum()
-    counter = _SumCounter()
-    with counter:
-        torch.autograd.grad(total, x, create_graph=True)
-    assert counter.sums == 0
-    z = nn.functional.linear(x, layer.weight).detach().requires_grad_(True)
-    total = act(z, bias=layer.bias).square().sum()
-    counter = _SumCounter()
-    with counter:
-        dz, db = torch.autograd.grad(total, [z, layer.bias])
-    assert counter.sums == 1
-    torch.testing.assert_close(db, dz.sum(0))
-    with pytest.raises(ValueError, match="only a FusedSoftplus adds its layer's bias, not Softplus"):
-        apply_layer(nn.Softplus(beta=BETA), z, next_mixed=False, bias=layer.bias)

@@ -47,28 +47,12 @@ def check_precision(hidden_precision: str, device_type: str | None = None) -> st
     return hidden_precision
 
 
-def apply_layer(module: nn.Module, h: torch.Tensor, next_mixed: bool, bias: torch.Tensor | None = None) -> torch.Tensor:
+def apply_layer(module: nn.Module, h: torch.Tensor, next_mixed: bool) -> torch.Tensor:
     """module(h); a FusedSoftplus also writes the dtype the next layer reads (bf16 for a mixed hidden layer,
-    else at least fp32), so a change of precision happens inside its kernels instead of in a cast pass, and adds
-    `bias` (its Linear's, left out of the product: `dense`)."""
+    else at least fp32), so a change of precision happens inside its kernels instead of in a cast pass."""
     if isinstance(module, FusedSoftplus):
-        return module(h, torch.bfloat16 if next_mixed else torch.promote_types(h.dtype, torch.float32), bias=bias)
-    if bias is not None:
-        raise ValueError(f"only a FusedSoftplus adds its layer's bias, not {type(module).__name__}")
+        return module(h, torch.bfloat16 if next_mixed else torch.promote_types(h.dtype, torch.float32))
     return module(h)
-
-
-def dense(layer: nn.Linear, h: torch.Tensor, activation: nn.Module, next_mixed: bool,
-          weight: torch.Tensor | None = None) -> torch.Tensor:
-    """activation(layer(h)), a hidden layer; `weight` in place of the layer's own (the skip join's scaled one). A
-    FusedSoftplus adds the bias inside its kernel (in fp32), so the product is a plain mm instead of addmm, which
-    copies the bias into every row of its output first (ncsdf/models/softplus.py); any other activation reads
-    the layer's own output, as nn.Sequential computes it."""
-    if isinstance(activation, FusedSoftplus):
-        product = nn.functional.linear(h, layer.weight if weight is None else weight)
-        return apply_layer(activation, product, next_mixed, bias=layer.bias)
-    z = layer(h) if weight is None else nn.functional.linear(h, weight, layer.bias)
-    return apply_layer(activation, z, next_mixed)
 
 
 def hidden_autocast(x: torch.Tensor, enabled: bool):
@@ -131,18 +115,11 @@ class MLP(nn.Sequential):
         last = len(modules) - 1
         first_mixed = 1 if self.exact_input else 0
         h, rows = bucket_rows(x)
-        i = 0
-        while i <= last:
-            module = modules[i]
+        for i, module in enumerate(modules):
             if i == last:
                 h = h.float()
             with hidden_autocast(h, enabled=first_mixed <= i < last):  # the output Linear stays fp32
-                if i < last and isinstance(module, nn.Linear) and isinstance(modules[i + 1], FusedSoftplus):
-                    h = dense(module, h, modules[i + 1], next_mixed=first_mixed <= i + 2 < last)
-                    i += 2
-                    continue
                 h = apply_layer(module, h, next_mixed=first_mixed <= i + 1 < last)
-            i += 1
         return unbucket_rows(h, rows, x)
 
 
@@ -270,6 +247,6 @@ class SDFMLP(nn.Module):
             if i == last:
                 break
             with hidden_autocast(h, enabled=mixed and 0 < i):  # the input layer stays fp32
-                h = dense(layer, h, self.activation, next_mixed=mixed and i + 1 < last,
-                          weight=layer.weight * SKIP_SCALE if join_in_weight else None)
+                z = nn.functional.linear(h, layer.weight * SKIP_SCALE, layer.bias) if join_in_weight else layer(h)
+                h = apply_layer(self.activation, z, next_mixed=mixed and i + 1 < last)
         return h.float() if mixed else h

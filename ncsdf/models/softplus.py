@@ -25,19 +25,14 @@ The last needs both gradients of z at once: `_Softplus` returns v as a second ou
 backward's `_Gate` takes v where it would take z, so the gradient that `_Gate` gives "to v" is its gradient
 with respect to z, and `_Softplus.backward` receives it together with d h. v never leaves this module.
 A change of precision between layers (fp32 input layer -> bf16 hidden layers -> fp32 output layer) happens
-inside the kernels too: `forward(z, out_dtype)`. So does the layer's bias (`forward(z, out_dtype, bias)`, the
-product then taken without it: `ncsdf.models.mlp.dense`): addmm first copies the bias into every row of its output
-and then reads it back, ~15% of a 65536 x 256 bf16 product on a Zen 4 CPU, and under autocast rounds z + b to
-bf16, where the kernel adds it in fp32. The bias's gradient is z's summed over the rows, taken only where the
-backward pass goes on to the bias (the first backward, to the points alone, does not).
+inside the kernels too: `forward(z, out_dtype)`.
 
 h uses log(1 + e) where log1p(e) would be exact for e below fp32's spacing at 1 (beta z < -16.6): there h is
 below 6e-10 and comes out 0, an absolute error below 6e-10. With log the forward kernel, which also writes v,
 costs what torch's softplus alone did (docs/results.md, "The Softplus kernels from one exponential"); log1p made
 it slower. Above beta z > 20 h is z, as nn.Softplus's threshold has it.
 
-Its five elementwise kernels (the fifth, `value`, is the forward without derivatives, where a bias is
-added) are compiled by `torch.compile` (one fused loop each) when `compile=True`;
+Its four elementwise kernels are compiled by `torch.compile` (one fused loop each) when `compile=True`;
 `compile=False` runs the same formulas eagerly (the reference for the compiled kernels' tests). Values and
 derivatives equal `nn.Softplus(beta)`'s (tests/test_softplus.py).
 
@@ -69,28 +64,15 @@ def _wide(t: torch.Tensor) -> torch.Tensor:
 MIN_SIGMOID = 1e-30  # v's floor for z >= 0: a normal number in fp32 and bf16, so v > 0 survives exp's underflow
 
 
-def _act(z: torch.Tensor, bias: torch.Tensor | None, beta: float,
-         out_dtype: torch.dtype) -> tuple[torch.Tensor, torch.Tensor]:
-    """(softplus_beta(z + bias) in out_dtype, v in at least fp32), both from one exponential computed in at least
-    fp32; `bias` None: z alone."""
-    zf = _biased(z, bias)
+def _act(z: torch.Tensor, beta: float, out_dtype: torch.dtype) -> tuple[torch.Tensor, torch.Tensor]:
+    """(softplus_beta(z) in out_dtype, v in at least fp32), both from one exponential computed in at least fp32."""
+    zf = _wide(z)
     x = zf * beta
     e = torch.exp(-x.abs())
     d = 1.0 + e
     h = torch.where(x > THRESHOLD, zf, (torch.relu(x) + torch.log(d)) / beta)
     q = e / d
     return h.to(out_dtype), torch.where(x >= 0, q.clamp_min(MIN_SIGMOID), -q)
-
-
-def _value(z: torch.Tensor, bias: torch.Tensor, beta: float, out_dtype: torch.dtype) -> torch.Tensor:
-    """softplus_beta(z + bias) alone, in out_dtype (no derivative will be taken: up-sampling, validation, mesh)."""
-    return nn.functional.softplus(_biased(z, bias), beta).to(out_dtype)
-
-
-def _biased(z: torch.Tensor, bias: torch.Tensor | None) -> torch.Tensor:
-    """z + bias in at least fp32 (the bias added in the kernel, not rounded to z's dtype first)."""
-    zf = _wide(z)
-    return zf if bias is None else zf + bias
 
 
 def _slope(v: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -123,12 +105,11 @@ def _accumulate(grad_z: torch.Tensor, grad_h: torch.Tensor, v: torch.Tensor, z_d
     return (_wide(grad_z) + _wide(grad_h) * s).to(z_dtype)
 
 
-_SOURCES = {"act": _act, "value": _value, "gate": _gate, "gate_backward": _gate_backward,
-            "accumulate": _accumulate}
+_SOURCES = {"act": _act, "gate": _gate, "gate_backward": _gate_backward, "accumulate": _accumulate}
 
 
 def kernel_set(compiled: bool) -> KernelSet:
-    """The five elementwise kernels, eager or compiled."""
+    """The four elementwise kernels, eager or compiled."""
     return KernelSet(_SOURCES, compiled, switch="softplus=fused", fallback="softplus=native (the same values, eager)")
 
 
@@ -154,19 +135,14 @@ class _Gate(torch.autograd.Function):
 
 
 class _Softplus(torch.autograd.Function):
-    """(z, bias) -> (h, v): v (module docstring) is the handle through which `_Gate` returns z's second-order
-    gradient. The bias (None: none) is added in the forward kernel; its gradient, the sum of z's over the rows,
-    is computed only where this backward pass goes on to the bias (`_reaches`): not in the first backward, which
-    differentiates the SDF with respect to the points alone."""
+    """z -> (h, v): v (module docstring) is the handle through which `_Gate` returns z's second-order gradient."""
 
     @staticmethod
-    def forward(ctx, z, bias, beta, kernels, out_dtype):
-        h, v = kernels["act"](z, bias, beta, out_dtype)
+    def forward(ctx, z, beta, kernels, out_dtype):
+        h, v = kernels["act"](z, beta, out_dtype)
         ctx.set_materialize_grads(False)  # v has no gradient in the first backward: None, not a tensor of zeros
         ctx.save_for_backward(v)
         ctx.beta, ctx.kernels, ctx.z_dtype = beta, kernels, z.dtype
-        ctx.bias_node = bias.grad_fn if bias is not None and bias.requires_grad else None
-        ctx.bias_dtype = None if bias is None else bias.dtype
         return h, v
 
     @staticmethod
@@ -180,19 +156,7 @@ class _Softplus(torch.autograd.Function):
             grad_z = grad_v.to(ctx.z_dtype) + _Gate.apply(grad_h, v, ctx.beta, ctx.kernels, ctx.z_dtype)
         else:  # the second backward: both gradients of z in one pass
             grad_z = ctx.kernels["accumulate"](grad_v, grad_h, v, ctx.z_dtype)
-        grad_bias = None
-        if grad_z is not None and ctx.bias_node is not None and _reaches(ctx.bias_node):
-            # in z's dtype, as addmm's backward sums it (a bf16 sum accumulates in fp32; one with an fp32 result
-            # ran 2.5x slower), then in the bias's
-            grad_bias = grad_z.sum(dim=tuple(range(grad_z.dim() - 1))).to(ctx.bias_dtype)
-        return grad_z, grad_bias, None, None, None
-
-
-def _reaches(node) -> bool:
-    """Whether the backward pass now running goes on to `node` (torch's own check, which
-    `torch.autograd.graph.register_multi_grad_hook` uses); True where this torch has no such check."""
-    check = getattr(torch._C, "_will_engine_execute_node", None)
-    return check is None or bool(check(node))
+        return grad_z, None, None, None
 
 
 class FusedSoftplus(nn.Module):
@@ -203,26 +167,17 @@ class FusedSoftplus(nn.Module):
         self.beta = float(beta)
         self.kernels = _COMPILED if compile else _EAGER
 
-    def forward(self, z: torch.Tensor, out_dtype: torch.dtype | None = None,
-                bias: torch.Tensor | None = None) -> torch.Tensor:
-        """softplus(z + bias) in `out_dtype` (default z's): the dtype the next layer reads, so a change of
+    def forward(self, z: torch.Tensor, out_dtype: torch.dtype | None = None) -> torch.Tensor:
+        """softplus(z) in `out_dtype` (default z's): the dtype the next layer reads, so a change of
         precision between layers (fp32 input layer -> bf16 hidden -> fp32 output layer) happens inside
-        the fused kernel, forward and backward, instead of as separate cast passes. `bias` (a layer's, whose
-        product then comes without it: `ncsdf.models.mlp.dense`) is added inside the kernel, in at least fp32."""
+        the fused kernel, forward and backward, instead of as separate cast passes."""
         out_dtype = z.dtype if out_dtype is None else out_dtype
-        takes_gradient = z.requires_grad or (bias is not None and bias.requires_grad)
-        if not (torch.is_grad_enabled() and takes_gradient):
-            # No derivative will be taken (up-sampling, validation, mesh export): the native kernel alone, or with
-            # a bias the value kernel (the bias added in it)
-            if bias is None:
-                return nn.functional.softplus(z, self.beta).to(out_dtype)
-            with torch.autocast(z.device.type, enabled=False):
-                return self.kernels["value"](z, bias, self.beta, out_dtype)
-        if bias is not None and bias.requires_grad:
-            bias = bias.view_as(bias)  # a node of its own: the backward asks whether the pass goes on to it
+        if not (torch.is_grad_enabled() and z.requires_grad):
+            # No derivative will be taken (up-sampling, validation, mesh export): the native kernel alone.
+            return nn.functional.softplus(z, self.beta).to(out_dtype)
         # Under autocast z arrives in bf16 from the previous Linear; the kernels compute in fp32.
         with torch.autocast(z.device.type, enabled=False):
-            h, _ = _Softplus.apply(z, bias, self.beta, self.kernels, out_dtype)
+            h, _ = _Softplus.apply(z, self.beta, self.kernels, out_dtype)
         return h
 
     def extra_repr(self) -> str:
