@@ -45,17 +45,18 @@ def three_passes(act: nn.Module, z0: torch.Tensor, g1: torch.Tensor, g2: torch.T
     return t1 - t0, t2 - t1, time.perf_counter() - t2
 
 
-def layer_passes(layer, x0: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor, g1: torch.Tensor,
-                 g2: torch.Tensor, g3: torch.Tensor) -> tuple[float, float, float]:
-    """Seconds of (forward, first backward with a graph, second backward to x, weight and bias) of layer(x)."""
+def layer_passes(layer: nn.Linear, act: nn.Module, x0: torch.Tensor, g1: torch.Tensor, g2: torch.Tensor,
+                 g3: torch.Tensor) -> tuple[float, float, float]:
+    """Seconds of (forward, first backward with a graph, second backward to x, weight and bias) of act(layer(x)),
+    the layer under bf16 autocast for bf16 x."""
     x = x0.detach().requires_grad_(True)
     t0 = time.perf_counter()
     with torch.autocast("cpu", dtype=torch.bfloat16, enabled=x.dtype == torch.bfloat16):
-        h = layer(x, weight, bias)
+        h = act(layer(x))
     t1 = time.perf_counter()
     (dx,) = torch.autograd.grad(h, x, grad_outputs=g1, create_graph=True)
     t2 = time.perf_counter()
-    torch.autograd.grad([h, dx], [x, weight, bias], grad_outputs=[g2, g3])
+    torch.autograd.grad([h, dx], [x, layer.weight, layer.bias], grad_outputs=[g2, g3])
     return t1 - t0, t2 - t1, time.perf_counter() - t2
 
 
@@ -73,26 +74,19 @@ def main(argv: list[str] | None = None) -> list[dict]:
     dtype = DTYPES[args.dtype]
     z, g1, g2, g3 = (torch.randn(args.rows, args.width) * scale for scale in (0.05, 1.0, 1.0, 1.0))
     z, g1, g2, g3 = (t.to(dtype) for t in (z, g1, g2, g3))
+    impls = {"native": nn.Softplus(beta=100.0), "fused": FusedSoftplus(beta=100.0, compile=True)}
     if args.layer:
         layer = nn.Linear(args.width, args.width)
-        weight, bias = layer.weight, layer.bias
-        native, fused = nn.Softplus(beta=100.0), FusedSoftplus(beta=100.0, compile=True)
-        out_dtype = dtype  # the next hidden layer reads the activation in the layer's dtype
-        impls = {
-            "native": lambda x, w, b: native(nn.functional.linear(x, w, b)),
-            "fused": lambda x, w, b: fused(nn.functional.linear(x, w, b), out_dtype),
-        }
-        passes = lambda impl: layer_passes(impl, z, weight, bias, g1, g2, g3)
+        passes = lambda act: layer_passes(layer, act, z, g1, g2, g3)
     else:
-        impls = {"native": nn.Softplus(beta=100.0), "fused": FusedSoftplus(beta=100.0, compile=True)}
-        passes = lambda impl: three_passes(impl, z, g1, g2, g3)
+        passes = lambda act: three_passes(act, z, g1, g2, g3)
     times: dict[str, list[tuple[float, float, float]]] = {name: [] for name in impls}
-    for impl in impls.values():  # warm-up: the fused kernels compile on their first calls
-        passes(impl)
-        passes(impl)
+    for act in impls.values():  # warm-up: the fused kernels compile on their first calls
+        passes(act)
+        passes(act)
     for _ in range(args.repeats):
-        for name, impl in impls.items():
-            times[name].append(passes(impl))
+        for name, act in impls.items():
+            times[name].append(passes(act))
     rows = []
     for name, runs in times.items():
         med = [statistics.median(t) * 1000 for t in zip(*runs)]

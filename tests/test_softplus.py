@@ -219,4 +219,3 @@ def test_it_keeps_one_fp32_tensor_of_z_size_and_not_z(dtype):
     assert len(saved) == 1
     assert saved[0].shape == z.shape and saved[0].dtype == torch.float32
     assert saved[0].data_ptr() != z.data_ptr()
-
