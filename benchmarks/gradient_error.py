@@ -10,7 +10,10 @@ model, whose saturated and curved activations a fresh one lacks; without it, the
 same batch and the same stratified jitter, and takes one step's forward, losses and backward (training's own).
 Prints, per config, the relative error ||g - g_exact|| / ||g_exact|| of each parameter tensor and over the
 geometry's and the colour net's parameters together, as JSON. The error of a fast path against the exact one is
-the measure here; whether a difference in it matters is for the F-score over seeds to say.
+the measure here; whether a difference in it matters is for the F-score over seeds to say. `compute=exact` up-samples
+from the network: a config with the default cached up-sampling also differs from it in where its samples go, so
+give `upsampling=network` among the common overrides to compare the arithmetic alone (docs/results.md, "The bias
+inside the Softplus kernel").
 """
 
 from __future__ import annotations
