@@ -32,32 +32,25 @@ from ncsdf.utils.numerics import flush_denormals
 DTYPES = {"bf16": torch.bfloat16, "fp32": torch.float32}
 
 
-def three_passes(act: nn.Module, z0: torch.Tensor, g1: torch.Tensor, g2: torch.Tensor,
-                 g3: torch.Tensor) -> tuple[float, float, float]:
-    """Seconds of (forward, first backward with a graph, second backward) of act on z0."""
-    z = z0.detach().requires_grad_(True)
-    t0 = time.perf_counter()
-    h = act(z)
-    t1 = time.perf_counter()
-    (dh,) = torch.autograd.grad(h, z, grad_outputs=g1, create_graph=True)
-    t2 = time.perf_counter()
-    torch.autograd.grad([h, dh], z, grad_outputs=[g2, g3])
-    return t1 - t0, t2 - t1, time.perf_counter() - t2
-
-
-def layer_passes(layer: nn.Linear, act: nn.Module, x0: torch.Tensor, g1: torch.Tensor, g2: torch.Tensor,
-                 g3: torch.Tensor) -> tuple[float, float, float]:
-    """Seconds of (forward, first backward with a graph, second backward to x, weight and bias) of act(layer(x)),
-    the layer under bf16 autocast for bf16 x."""
+def three_passes(forward, x0: torch.Tensor, g1: torch.Tensor, g2: torch.Tensor, g3: torch.Tensor,
+                 params: tuple[torch.Tensor, ...] = ()) -> tuple[float, float, float]:
+    """Seconds of (forward, first backward with a graph, second backward to x and `params`) of forward(x0)."""
     x = x0.detach().requires_grad_(True)
     t0 = time.perf_counter()
-    with torch.autocast("cpu", dtype=torch.bfloat16, enabled=x.dtype == torch.bfloat16):
-        h = act(layer(x))
+    h = forward(x)
     t1 = time.perf_counter()
-    (dx,) = torch.autograd.grad(h, x, grad_outputs=g1, create_graph=True)
+    (dh,) = torch.autograd.grad(h, x, grad_outputs=g1, create_graph=True)
     t2 = time.perf_counter()
-    torch.autograd.grad([h, dx], [x, layer.weight, layer.bias], grad_outputs=[g2, g3])
+    torch.autograd.grad([h, dh], [x, *params], grad_outputs=[g2, g3])
     return t1 - t0, t2 - t1, time.perf_counter() - t2
+
+
+def hidden_layer(layer: nn.Linear, act: nn.Module):
+    """x -> act(layer(x)), the layer under bf16 autocast for bf16 x (as the MLPs run their hidden layers)."""
+    def forward(x: torch.Tensor) -> torch.Tensor:
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=x.dtype == torch.bfloat16):
+            return act(layer(x))
+    return forward
 
 
 def main(argv: list[str] | None = None) -> list[dict]:
@@ -77,7 +70,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     impls = {"native": nn.Softplus(beta=100.0), "fused": FusedSoftplus(beta=100.0, compile=True)}
     if args.layer:
         layer = nn.Linear(args.width, args.width)
-        passes = lambda act: layer_passes(layer, act, z, g1, g2, g3)
+        passes = lambda act: three_passes(hidden_layer(layer, act), z, g1, g2, g3, (layer.weight, layer.bias))
     else:
         passes = lambda act: three_passes(act, z, g1, g2, g3)
     times: dict[str, list[tuple[float, float, float]]] = {name: [] for name in impls}
