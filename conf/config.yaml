@@ -21,6 +21,7 @@ defaults:
 seed: 0
 hidden_precision: auto   # auto: bf16 on GPUs with native bf16, fp32 on CPUs (bf16 cost the default run 2.3 F points over 5 seeds on an AVX512-BF16 CPU: docs/results.md, "A CPU with AVX512-BF16") | fp32 (exact) | bf16: hidden layers of every MLP under bf16 autocast
 softplus: auto           # auto: fused with bf16 layers where torch.compile builds kernels, else native | native (nn.Softplus, exact) | fused: own first/second derivatives, kernels fused by torch.compile (ncsdf/models/softplus.py)
+linear_kernel: onednn    # onednn: the bf16 layers' products on CPU with the bias added inside oneDNN's kernel, the same bits as native, ~8% less time per product (docs/results.md, "The bias inside oneDNN's product") | native: F.linear under autocast (ncsdf/models/linear.py)
 grid_interpolation: autograd  # autograd (the plain expression) | fused: the grids' trilinear interpolation with its own derivatives in compiled kernels, the same values to float rounding; on a 2-core AMD EPYC ~5% off the default run's training, F within noise on average but 0.569 on seed 1 (docs/results.md, "Fused grid interpolation")
 sdf_head: separate       # separate: the SDF row of the MLP and grid geometries' output layer as its own product (the eikonal gradient skips the feature rows, up-sampling and mesh export compute no features), the same values to float rounding | joint: one product of all rows (ncsdf/models/mlp.py SDFMLP)
 feature_precision: hidden  # hidden: with sdf_head=separate the MLP and grid geometries' feature rows as a product at the hidden layers' precision (bf16 under bf16, which the colour net's input rounds them to anyway; fp32 on CPUs under auto): the bf16 equal-work step 0.96x, F within noise (docs/results.md, "Feature rows at the hidden precision") | fp32: an fp32 product, as the SDF row
@@ -45,6 +46,7 @@ system:
     num_layers: 4          # paper 4.1: colour MLP with 4 hidden layers
     view_frequencies: 4
     hidden_precision: ${hidden_precision}
+    linear_kernel: ${linear_kernel}
   density: ${density}
   n_samples: ${schedule.n_samples}
   n_importance: ${schedule.n_importance}

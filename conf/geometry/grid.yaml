@@ -17,6 +17,7 @@ fd_anneal_fraction: 1.0   # numerical only: FD step from coarsest to finest cell
 grid_lr_factor: 10.0       # grid lr = 10 x base lr; our choice (MonoSDF-grid uses 20x)
 hidden_precision: ${hidden_precision}
 softplus_impl: ${softplus}
+linear_kernel: ${linear_kernel}
 grid_interpolation: ${grid_interpolation}
 sdf_head: ${sdf_head}
 feature_precision: ${feature_precision}

@@ -19,4 +19,5 @@ feature_dim: 64            # F_g width; our choice
 grid_lr_factor: 10.0       # grid lr = 10 x base lr; our choice
 hidden_precision: ${hidden_precision}
 softplus_impl: ${softplus}
+linear_kernel: ${linear_kernel}
 grid_interpolation: ${grid_interpolation}

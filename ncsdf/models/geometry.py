@@ -58,6 +58,7 @@ class MLPGeometry(Geometry):
         softplus_impl: str = "native",
         sdf_head: str = "separate",
         feature_precision: str = "hidden",
+        linear_kernel: str = "native",
     ) -> None:
         super().__init__()
         self.feature_dim = feature_dim
@@ -77,6 +78,7 @@ class MLPGeometry(Geometry):
             softplus_impl=softplus_impl,
             sdf_head=sdf_head,
             feature_precision=feature_precision,
+            linear_kernel=linear_kernel,
         )
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

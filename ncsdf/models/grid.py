@@ -70,6 +70,7 @@ class GridGeometry(Geometry):
         grid_interpolation: str = "autograd",
         sdf_head: str = "separate",
         feature_precision: str = "hidden",
+        linear_kernel: str = "native",
     ) -> None:
         super().__init__()
         if gradient not in ("analytic", "numerical"):
@@ -93,6 +94,7 @@ class GridGeometry(Geometry):
             softplus_impl=softplus_impl,
             sdf_head=sdf_head,
             feature_precision=feature_precision,
+            linear_kernel=linear_kernel,
         )
         cells = self.encoding.cell_sizes()
         self.finite_difference = (

@@ -43,6 +43,7 @@ class HybridGeometry(Geometry):
         hidden_precision: str = "fp32",
         softplus_impl: str = "native",
         grid_interpolation: str = "autograd",
+        linear_kernel: str = "native",
     ) -> None:
         super().__init__()
         self.feature_dim = feature_dim
@@ -60,13 +61,14 @@ class HybridGeometry(Geometry):
             hidden_precision=hidden_precision,
             softplus_impl=softplus_impl,
             sdf_head="joint",  # the SDF gradient runs through F_smooth too (the decoder reads it): no row to skip
+            linear_kernel=linear_kernel,
         )
         self.grid = MultiResGrid(num_levels, features_per_level, min_resolution, max_resolution, log2_hashmap_size, bound,
                                   interpolation=grid_interpolation)
         # Softplus: smooth second derivatives for the eikonal loss.
         self.decoder = MLP(1 + smooth_dim + self.grid.out_dim, decoder_hidden_dim, decoder_layers, 1 + feature_dim,
                            activation=softplus_factory(softplus_beta, softplus_impl, check_precision(hidden_precision)),
-                           hidden_precision=hidden_precision)
+                           hidden_precision=hidden_precision, linear_kernel=linear_kernel)
         with torch.no_grad():
             last = self.decoder[-1]
             last.weight[0].zero_()

@@ -18,6 +18,7 @@ from collections.abc import Callable
 import torch
 from torch import nn
 
+from ncsdf.models.linear import check_linear_kernel, hidden_linear
 from ncsdf.models.softplus import FusedSoftplus, softplus_factory
 from ncsdf.utils.hardware import native_bf16, training_device_type
 
@@ -87,11 +88,12 @@ def unbucket_rows(h: torch.Tensor, rows: int, like: torch.Tensor) -> torch.Tenso
 
 
 class MLP(nn.Sequential):
-    """A plain MLP: `num_layers` hidden layers of `hidden_dim`, each followed by `activation()`."""
+    """A plain MLP: `num_layers` hidden layers of `hidden_dim`, each followed by `activation()`. `linear_kernel`:
+    how the bf16 layers' products run on CPU (ncsdf/models/linear.py)."""
 
     def __init__(self, in_dim: int, hidden_dim: int, num_layers: int, out_dim: int,
                  activation: Callable[[], nn.Module] = nn.ReLU, hidden_precision: str = "fp32",
-                 exact_input: bool = True) -> None:
+                 exact_input: bool = True, linear_kernel: str = "native") -> None:
         layers: list[nn.Module] = []
         dim = in_dim
         for _ in range(num_layers):
@@ -101,6 +103,7 @@ class MLP(nn.Sequential):
         super().__init__(*layers)
         self.hidden_precision = check_precision(hidden_precision)
         self.exact_input = exact_input
+        self.linear_kernel = check_linear_kernel(linear_kernel)
 
     @property
     def input_dtype(self) -> torch.dtype:
@@ -118,8 +121,12 @@ class MLP(nn.Sequential):
         for i, module in enumerate(modules):
             if i == last:
                 h = h.float()
-            with hidden_autocast(h, enabled=first_mixed <= i < last):  # the output Linear stays fp32
-                h = apply_layer(module, h, next_mixed=first_mixed <= i + 1 < last)
+            mixed = first_mixed <= i < last
+            with hidden_autocast(h, enabled=mixed):  # the output Linear stays fp32
+                if mixed and isinstance(module, nn.Linear):
+                    h = hidden_linear(h, module.weight, module.bias, self.linear_kernel)
+                else:
+                    h = apply_layer(module, h, next_mixed=first_mixed <= i + 1 < last)
         return unbucket_rows(h, rows, x)
 
 
@@ -138,6 +145,8 @@ class SDFMLP(nn.Module):
     weights: the SDF gradient that the eikonal and normal losses differentiate then runs through the one SDF row
     (an outer product) instead of a product with the zero-padded (N, 1 + F) gradient, and `sdf()` (up-sampling,
     mesh export) skips the feature rows. The same values up to the products' rounding (tests/test_models.py).
+
+    `linear_kernel`: how the bf16 layers' products run on CPU (ncsdf/models/linear.py).
     """
 
     def __init__(
@@ -156,6 +165,7 @@ class SDFMLP(nn.Module):
         softplus_impl: str = "native",
         sdf_head: str = "separate",
         feature_precision: str = "hidden",
+        linear_kernel: str = "native",
     ) -> None:
         super().__init__()
         if sdf_head not in SDF_HEADS:
@@ -163,6 +173,7 @@ class SDFMLP(nn.Module):
         if feature_precision not in FEATURE_PRECISIONS:
             raise ValueError(f"feature_precision must be one of {FEATURE_PRECISIONS}, got {feature_precision!r}")
         self.sdf_head = sdf_head
+        self.linear_kernel = check_linear_kernel(linear_kernel)
         self.hidden_precision = check_precision(hidden_precision)
         # the joint head is one fp32 product of the SDF row and the feature rows, whatever feature_precision says
         self.mixed_features = feature_precision == "hidden" and self.hidden_precision == "bf16" and sdf_head == "separate"
@@ -218,9 +229,10 @@ class SDFMLP(nn.Module):
                 weight, bias = out.weight, out.bias  # (a weight-normed layer computes its weight once)
                 sdf = nn.functional.linear(hidden, weight[:1], bias[:1])
                 features = None
-                if with_features:
-                    with hidden_autocast(hidden, enabled=self.mixed_features):
-                        features = nn.functional.linear(hidden, weight[1:], bias[1:])
+                if with_features and self.mixed_features:
+                    features = hidden_linear(hidden, weight[1:], bias[1:], self.linear_kernel)
+                elif with_features:
+                    features = nn.functional.linear(hidden, weight[1:], bias[1:])
         if bucketed:
             sdf = unbucket_rows(sdf, rows, encoded)
             features = None if features is None else unbucket_rows(features, rows, encoded)
@@ -247,6 +259,10 @@ class SDFMLP(nn.Module):
             if i == last:
                 break
             with hidden_autocast(h, enabled=mixed and 0 < i):  # the input layer stays fp32
-                z = nn.functional.linear(h, layer.weight * SKIP_SCALE, layer.bias) if join_in_weight else layer(h)
+                if mixed and 0 < i:
+                    z = hidden_linear(h, layer.weight * SKIP_SCALE if join_in_weight else layer.weight, layer.bias,
+                                      self.linear_kernel)
+                else:
+                    z = nn.functional.linear(h, layer.weight * SKIP_SCALE, layer.bias) if join_in_weight else layer(h)
                 h = apply_layer(self.activation, z, next_mixed=mixed and i + 1 < last)
         return h.float() if mixed else h

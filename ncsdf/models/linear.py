@@ -1,0 +1,88 @@
+"""The bf16 hidden layers' products on CPU with the bias added inside oneDNN's kernel.
+
+Under bf16 autocast torch's CPU `linear(x, W, b)` is `addmm(b, x, W^T)`, which first writes b broadcast over the
+whole (N, out) output and then lets oneDNN add the product to it: one more write and read of the output than the
+product needs. oneDNN's linear primitive (`torch.ops.mkldnn._linear_pointwise`, which Inductor's CPU fusions call)
+takes b as its bias: the same fp32 accumulator plus b, rounded once to bf16, so the same bits
+(tests/test_linear.py), ~8% less time for a 65536 x 256 by 256 x 256 product on a Zen 4 CPU (docs/results.md,
+"The bias inside oneDNN's product").
+
+The backward is addmm's own (torch's derivatives.yaml: `grad.mm(W)` for x, `grad.t().mm(x)` for W, the sum of grad
+over the rows for b), written out and differentiable, so the eikonal loss's double backward runs through it and the
+whole step computes the bits the plain path computes. Like autograd's node for addmm it skips the weight's and the
+bias's gradients where the running backward does not go on to them (the SDF gradient's first backward asks only
+for the input's): `torch._C._will_engine_execute_node` on their casts' nodes.
+
+Choose with the top-level `linear_kernel: onednn | native` (conf/config.yaml); `native` is `F.linear` under
+autocast. Only bf16 products on CPU tensors take oneDNN's path; on CUDA `linear` adds the bias in cuBLAS's kernel.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+LINEAR_KERNELS = ("onednn", "native")
+
+
+def check_linear_kernel(kernel: str) -> str:
+    if kernel not in LINEAR_KERNELS:
+        raise ValueError(f"linear_kernel must be one of {LINEAR_KERNELS}, got {kernel!r}")
+    return kernel
+
+
+def _onednn_bf16_available() -> bool:
+    """Whether this torch has oneDNN's linear op and runs bf16 products on this CPU with oneDNN (AVX-512 or AMX:
+    elsewhere torch's CPU addmm uses its own bf16 kernel, whose bits oneDNN's would not match)."""
+    return (torch.backends.mkldnn.is_available() and hasattr(torch.ops.mkldnn, "_linear_pointwise")
+            and bool(torch.ops.mkldnn._is_mkldnn_bf16_supported()))
+
+
+ONEDNN_BF16 = _onednn_bf16_available()
+MIN_ONEDNN_SIZE = 16 * 16 * 16  # torch's CPU addmm hands bf16 products of more multiply-adds per row block than this to oneDNN
+
+
+def takes_onednn_path(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None, kernel: str) -> bool:
+    """Whether `hidden_linear` runs this product as `_OneDNNLinear`: the bits torch's addmm would compute with oneDNN
+    (CPU tensors, oneDNN enabled, 2-D x, a bias, a product of the size torch gives oneDNN)."""
+    return (kernel == "onednn" and ONEDNN_BF16 and torch.backends.mkldnn.enabled and x.device.type == "cpu"
+            and x.dim() == 2 and bias is not None and x.shape[0] * x.shape[1] * weight.shape[0] > MIN_ONEDNN_SIZE)
+
+
+def _with_node(t: torch.Tensor) -> torch.Tensor:
+    """t, or for a leaf that needs a gradient a view of it, so that it has a node the backward can be asked about."""
+    return t.view_as(t) if t.requires_grad and t.grad_fn is None else t
+
+
+def _will_get_gradient(t: torch.Tensor) -> bool:
+    """Whether the running backward goes on from `t` (given through `_with_node`)."""
+    return t.grad_fn is not None and torch._C._will_engine_execute_node(t.grad_fn)
+
+
+class _OneDNNLinear(torch.autograd.Function):
+    """x W^T + b for bf16 x (N, in), W (out, in), b (out,), the bias in oneDNN's kernel; addmm's derivatives."""
+
+    @staticmethod
+    def forward(ctx, x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
+        ctx.save_for_backward(x, weight, bias)
+        return torch.ops.mkldnn._linear_pointwise(x, weight, bias, "none", [], "")
+
+    @staticmethod
+    def backward(ctx, grad: torch.Tensor):
+        x, weight, bias = ctx.saved_tensors
+        want_x, want_weight, want_bias = ctx.needs_input_grad
+        grad_x = grad.mm(weight) if want_x and _will_get_gradient(x) else None
+        grad_weight = grad.t().mm(x) if want_weight and _will_get_gradient(weight) else None
+        grad_bias = grad.sum(0) if want_bias and _will_get_gradient(bias) else None
+        return grad_x, grad_weight, grad_bias
+
+
+def hidden_linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None, kernel: str) -> torch.Tensor:
+    """A hidden layer's product x W^T + b in bf16 (x 2-D), as `F.linear` under bf16 autocast computes it: with
+    `kernel="onednn"` on CPU the bias inside oneDNN's product (the same bits), else `F.linear` itself."""
+    if takes_onednn_path(x, weight, bias, kernel):
+        # autocast's casts (a no-op for a bf16 x); a cast fp32 parameter has the cast's node
+        x, weight, bias = (_with_node(t.to(torch.bfloat16)) for t in (x, weight, bias))
+        return _OneDNNLinear.apply(x, weight, bias)
+    with torch.autocast(x.device.type, dtype=torch.bfloat16):
+        return nn.functional.linear(x, weight, bias)
