@@ -249,6 +249,15 @@ def test_softplus_speed_times_a_whole_layer_both_ways():
         assert min(r["forward_ms"], r["first_backward_ms"], r["second_backward_ms"]) > 0
 
 
+def test_linear_speed_times_both_kernels_on_the_same_layer():
+    rows = load_benchmark("linear_speed").main(["--rows", "2048", "--width", "16", "--repeats", "1"])
+    assert [r["linear_kernel"] for r in rows] == ["onednn", "native"]
+    for r in rows:
+        assert r["rows"] == 2048 and r["width"] == 16 and r["same_bits"]
+        assert min(r["forward_ms"], r["first_backward_ms"], r["second_backward_ms"]) > 0
+    assert not rows[1]["onednn_path"]
+
+
 def test_gradient_error_is_zero_for_the_exact_path_and_not_for_bf16(finished_run, tmp_path, capsys):
     """Against the exact path, the exact path itself is 0 off to the last bit and bf16 hidden layers are not; a
     finished run's weights load into every config (the same architecture); a missing checkpoint, or one that does
