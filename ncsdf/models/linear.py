@@ -4,8 +4,8 @@ Under bf16 autocast torch's CPU `linear(x, W, b)` is `addmm(b, x, W^T)`, which f
 whole (N, out) output and then lets oneDNN add the product to it: one more write and read of the output than the
 product needs. oneDNN's linear primitive (`torch.ops.mkldnn._linear_pointwise`, which Inductor's CPU fusions call)
 takes b as its bias: the same fp32 accumulator plus b, rounded once to bf16, so the same bits
-(tests/test_linear.py), ~8% less time for a 65536 x 256 by 256 x 256 product on a Zen 4 CPU (docs/results.md,
-"The bias inside oneDNN's product").
+(tests/test_linear.py), in 0.87x the time for a 65536 x 256 by 256 x 256 layer's forward on a Zen 4 CPU
+(docs/results.md, "The bias inside oneDNN's product").
 
 The backward is addmm's own (torch's derivatives.yaml: `grad.mm(W)` for x, `grad.t().mm(x)` for W, the sum of grad
 over the rows for b), written out and differentiable, so the eikonal loss's double backward runs through it and the
@@ -26,6 +26,7 @@ LINEAR_KERNELS = ("onednn", "native")
 
 
 def check_linear_kernel(kernel: str) -> str:
+    """`kernel` if it is one of LINEAR_KERNELS, else one error naming the option."""
     if kernel not in LINEAR_KERNELS:
         raise ValueError(f"linear_kernel must be one of {LINEAR_KERNELS}, got {kernel!r}")
     return kernel
@@ -39,7 +40,7 @@ def _onednn_bf16_available() -> bool:
 
 
 ONEDNN_BF16 = _onednn_bf16_available()
-MIN_ONEDNN_SIZE = 16 * 16 * 16  # torch's CPU addmm hands bf16 products of more multiply-adds per row block than this to oneDNN
+MIN_ONEDNN_SIZE = 16 * 16 * 16  # torch's CPU addmm gives oneDNN the bf16 products with rows x in x out above this
 
 
 def takes_onednn_path(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None, kernel: str) -> bool:
