@@ -10,6 +10,12 @@ The equal-work comparison with NeuS's code needs `upsampling=network` (or `compu
 `upsampling=cached` skips the network's no-grad up-sampling passes, with a refresh every 20 steps that only
 `mean_ms` over a multiple of 20 timed steps includes. Any Hydra override of conf/ is accepted; the dataset defaults to the tiny analytic room so the
 number measures the model, not data loading. Prints the device, the config and the median.
+
+This host's speed drifts (up to 2x within an hour on the 2-core CPUs measured), so each result also carries
+`reference_gflops`: the rate of one 65536 x 256 by 256 x 256 product in the hidden layers' precision, timed just
+before and just after the config's steps (medians of 10), and on Linux `cpu_steal_fraction`: the share of the
+machine's CPU time that the hypervisor gave to other guests during the steps (/proc/stat's "steal"). Compare step
+times across runs only with both in view.
 """
 
 from __future__ import annotations
@@ -58,6 +64,43 @@ def device_name() -> str:
     return f"{platform.processor() or platform.machine()} CPU, {torch.get_num_threads()} threads"
 
 
+def reference_gflops(dtype: torch.dtype, device: torch.device, repeats: int = 10) -> float:
+    """GFLOP/s of a 65536 x 256 by 256 x 256 product in `dtype` on `device`, median of `repeats` after two warm-ups:
+    a yardstick of the host's speed at the moment (the hidden layers' products dominate the equal-work step)."""
+    a = torch.randn(65536, 256, device=device).to(dtype)
+    b = torch.randn(256, 256, device=device).to(dtype)
+    times = []
+    for i in range(repeats + 2):
+        if device.type == "cuda":
+            torch.cuda.synchronize(device)
+        start = time.perf_counter()
+        a @ b
+        if device.type == "cuda":
+            torch.cuda.synchronize(device)
+        if i >= 2:
+            times.append(time.perf_counter() - start)
+    return round(2 * 65536 * 256 * 256 / statistics.median(times) / 1e9, 1)
+
+
+def cpu_times() -> list[int] | None:
+    """The machine's CPU time counters (the first line of /proc/stat, in clock ticks), or None where there is none."""
+    try:
+        with open("/proc/stat") as stat:
+            return [int(v) for v in stat.readline().split()[1:]]
+    except (OSError, ValueError):
+        return None
+
+
+def steal_fraction(before: list[int] | None, after: list[int] | None) -> float | None:
+    """The share of CPU time stolen by the hypervisor between two `cpu_times()` readings (counters: user, nice,
+    system, idle, iowait, irq, softirq, steal, ...): on a crowded host every step slows without any change in code."""
+    if before is None or after is None or len(before) < 8 or len(after) < 8:
+        return None
+    delta = [b - a for a, b in zip(before[:8], after[:8])]
+    total = sum(delta)
+    return round(delta[7] / total, 3) if total > 0 else None
+
+
 ROWS = ("mlp_baseline", "grid_baseline", "hybrid", "mlp_ips", "hybrid_ips", "ours", "ours_paper")
 
 
@@ -76,9 +119,16 @@ def time_config(overrides: list[str], steps: int, warmup: int) -> dict:
         max_steps=total, logger=False, enable_checkpointing=False, enable_progress_bar=False,
         enable_model_summary=False, limit_val_batches=0, callbacks=[timer], accelerator="auto", devices=1,
     )
+    device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    dtype = torch.bfloat16 if cfg.hidden_precision == "bf16" else torch.float32
+    before = reference_gflops(dtype, device)
     if torch.cuda.is_available():
         torch.cuda.reset_peak_memory_stats()
+    ticks = cpu_times()
     trainer.fit(system, datamodule=dm)
+    steal = steal_fraction(ticks, cpu_times())
+    peak = round(torch.cuda.max_memory_allocated() / 2**20) if torch.cuda.is_available() else None
+    after = reference_gflops(dtype, device)
     ms = [t * 1000 for t in timer.times[warmup:]]
     median = statistics.median(ms)
     return {
@@ -96,7 +146,9 @@ def time_config(overrides: list[str], steps: int, warmup: int) -> dict:
         "max_ms": round(max(ms), 1),
         "rays_per_s": round(cfg.schedule.rays_per_batch / (median / 1000.0)),
         "steps": len(ms),
-        "peak_memory_mb": round(torch.cuda.max_memory_allocated() / 2**20) if torch.cuda.is_available() else None,
+        "peak_memory_mb": peak,
+        "reference_gflops": {"dtype": str(dtype).removeprefix("torch."), "before": before, "after": after},
+        "cpu_steal_fraction": steal,
         "torch": torch.__version__,
     }
 

@@ -116,6 +116,18 @@ def test_benchmarks_that_build_from_config(capsys):
     assert any(r.get("position_input") is False for r in rows)
     assert any(r.get("stage") == 1 for r in rows)
     assert result["steps"] == 2 and np.isfinite(result["median_ms"])
+    reference = result["reference_gflops"]
+    assert reference["dtype"] == "float32" and reference["before"] > 0 and reference["after"] > 0
+    steal = result["cpu_steal_fraction"]
+    assert steal is None or 0.0 <= steal <= 1.0
+
+
+def test_train_speed_steal_fraction_reads_the_steal_counter():
+    steal_fraction = load_benchmark("train_speed").steal_fraction
+    before = [100, 0, 50, 800, 0, 0, 0, 50, 0, 0]
+    after = [160, 0, 70, 820, 0, 0, 0, 150, 0, 0]  # 200 ticks, of which 100 stolen
+    assert steal_fraction(before, after) == 0.5
+    assert steal_fraction(before, before) is None and steal_fraction(None, after) is None
 
 
 @pytest.mark.parametrize("geometry", ["mlp", "hybrid"])
