@@ -62,7 +62,9 @@ class OpCounter(TorchDispatchMode):
         return func(*args, **(kwargs or {}))
 
 
-MATMULS = {"mm": (0, 1), "addmm": (1, 2), "bmm": (0, 1), "baddbmm": (1, 2)}  # op -> positions of its two factors
+# op -> positions of its two factors; oneDNN's linear (`linear_kernel=onednn`) takes x and the (out, in) weight
+MATMULS = {"mm": (0, 1), "addmm": (1, 2), "bmm": (0, 1), "baddbmm": (1, 2), "_linear_pointwise": (0, 1)}
+LINEAR = "_linear_pointwise"
 
 
 class MatmulRecorder(TorchDispatchMode):
@@ -88,6 +90,11 @@ def _factor(shape: tuple[int, ...], transposed: bool, dtype: torch.dtype) -> tor
     return torch.randn(*shape[:-2], shape[-1], shape[-2], dtype=dtype).transpose(-1, -2)
 
 
+def _linear(x: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
+    """oneDNN's linear with a bias, as `linear_kernel=onednn` calls it."""
+    return torch.ops.mkldnn._linear_pointwise(x, weight, weight[:, 0], "none", [], "")
+
+
 def matmul_floor(calls: collections.Counter, repeats: int = 5) -> dict:
     """Each recorded product timed alone (median of `repeats`), times its count: ms and GFLOP by dtype."""
     ms: collections.Counter[str] = collections.Counter()
@@ -95,7 +102,7 @@ def matmul_floor(calls: collections.Counter, repeats: int = 5) -> dict:
     for (name, dtype, a_shape, b_shape, layout), count in calls.items():
         a = _factor(a_shape, layout[0], getattr(torch, dtype))
         b = _factor(b_shape, layout[1], getattr(torch, dtype))
-        product = torch.bmm if name in ("bmm", "baddbmm") else torch.mm
+        product = {"bmm": torch.bmm, "baddbmm": torch.bmm, LINEAR: _linear}.get(name, torch.mm)
         product(a, b)
         samples = []
         for _ in range(repeats):
@@ -104,7 +111,8 @@ def matmul_floor(calls: collections.Counter, repeats: int = 5) -> dict:
             samples.append(time.perf_counter() - start)
         ms[dtype] += statistics.median(samples) * 1000 * count
         batch = a_shape[0] if len(a_shape) == 3 else 1
-        flop[dtype] += 2 * batch * a_shape[-2] * a_shape[-1] * b_shape[-1] * count
+        out_width = b_shape[0] if name == LINEAR else b_shape[-1]
+        flop[dtype] += 2 * batch * a_shape[-2] * a_shape[-1] * out_width * count
     return {"matmul_floor_ms": round(sum(ms.values())), "ms_by_dtype": {k: round(v) for k, v in ms.items()},
             "gflop_by_dtype": {k: round(v / 1e9, 3) for k, v in flop.items()},
             "gflop_per_s_by_dtype": {k: round(flop[k] / 1e6 / ms[k]) for k in ms if ms[k] > 0},

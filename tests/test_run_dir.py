@@ -270,6 +270,23 @@ def test_linear_speed_times_both_kernels_on_the_same_layer():
     assert not rows[1]["onednn_path"]
 
 
+def test_matmul_floor_records_the_onednn_linear_as_the_product_it_replaces():
+    """`--matmul-floor` counts the same GFLOP whether the bf16 layers' products run as addmm or as oneDNN's linear."""
+    from ncsdf.models.linear import hidden_linear
+
+    step_profile = load_benchmark("step_profile")
+    x = torch.randn(8192, 256, dtype=torch.bfloat16)
+    weight, bias = torch.randn(128, 256), torch.randn(128)
+    floors = {}
+    for kernel in ("native", "onednn"):
+        with step_profile.MatmulRecorder() as recorder:
+            hidden_linear(x, weight, bias, kernel)
+        floors[kernel] = step_profile.matmul_floor(recorder.calls, repeats=1)
+    expected = {"bfloat16": round(2 * 8192 * 256 * 128 / 1e9, 3)}
+    assert floors["native"]["gflop_by_dtype"] == floors["onednn"]["gflop_by_dtype"] == expected
+    assert floors["native"]["products"] == floors["onednn"]["products"] == 1
+
+
 def test_gradient_error_is_zero_for_the_exact_path_and_not_for_bf16(finished_run, tmp_path, capsys):
     """Against the exact path, the exact path itself is 0 off to the last bit and bf16 hidden layers are not; a
     finished run's weights load into every config (the same architecture); a missing checkpoint, or one that does
