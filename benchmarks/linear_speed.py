@@ -14,27 +14,24 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
-import time
+import sys
+from pathlib import Path
 
 import torch
 from torch import nn
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from softplus_speed import three_passes  # the benchmarks folder is not a package
 
 from ncsdf.models.linear import LINEAR_KERNELS, hidden_linear, takes_onednn_path
 from ncsdf.utils.memory import keep_freed_memory
 from ncsdf.utils.numerics import flush_denormals
 
 
-def three_passes(kernel: str, layer: nn.Linear, x0: torch.Tensor, g1: torch.Tensor, g2: torch.Tensor,
-                 g3: torch.Tensor) -> tuple[tuple[float, float, float], list[torch.Tensor]]:
-    """((forward, first backward, second backward) seconds, the tensors each pass computed)."""
-    x = x0.detach().requires_grad_(True)
-    t0 = time.perf_counter()
-    z = hidden_linear(x, layer.weight, layer.bias, kernel)
-    t1 = time.perf_counter()
-    (dz,) = torch.autograd.grad(z, x, grad_outputs=g1, create_graph=True)
-    t2 = time.perf_counter()
-    grads = torch.autograd.grad([z, dz], [x, layer.weight, layer.bias], grad_outputs=[g2, g3])
-    return (t1 - t0, t2 - t1, time.perf_counter() - t2), [z, dz, *grads]
+def layer_passes(kernel: str, layer: nn.Linear, x: torch.Tensor, g1: torch.Tensor, g2: torch.Tensor, g3: torch.Tensor):
+    """`three_passes` of x -> hidden_linear(x, W, b) with `kernel`, the second backward also to W and b."""
+    forward = lambda x: hidden_linear(x, layer.weight, layer.bias, kernel)
+    return three_passes(forward, x, g1, g2, g3, (layer.weight, layer.bias))
 
 
 def main(argv: list[str] | None = None) -> list[dict]:
@@ -52,12 +49,12 @@ def main(argv: list[str] | None = None) -> list[dict]:
     times: dict[str, list[tuple[float, float, float]]] = {k: [] for k in LINEAR_KERNELS}
     values = {}
     for kernel in LINEAR_KERNELS:  # warm-up (oneDNN builds its primitives on the first calls)
-        three_passes(kernel, layer, x, g1, g2, g3)
-        _, values[kernel] = three_passes(kernel, layer, x, g1, g2, g3)
+        layer_passes(kernel, layer, x, g1, g2, g3)
+        _, values[kernel] = layer_passes(kernel, layer, x, g1, g2, g3)
     same_bits = all(torch.equal(a, b) for a, b in zip(values["native"], values["onednn"]))
     for _ in range(args.repeats):
         for kernel in LINEAR_KERNELS:
-            times[kernel].append(three_passes(kernel, layer, x, g1, g2, g3)[0])
+            times[kernel].append(layer_passes(kernel, layer, x, g1, g2, g3)[0])
     rows = []
     for kernel, runs in times.items():
         med = [statistics.median(t) * 1000 for t in zip(*runs)]

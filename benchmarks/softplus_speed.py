@@ -33,16 +33,17 @@ DTYPES = {"bf16": torch.bfloat16, "fp32": torch.float32}
 
 
 def three_passes(forward, x0: torch.Tensor, g1: torch.Tensor, g2: torch.Tensor, g3: torch.Tensor,
-                 params: tuple[torch.Tensor, ...] = ()) -> tuple[float, float, float]:
-    """Seconds of (forward, first backward with a graph, second backward to x and `params`) of forward(x0)."""
+                 params: tuple[torch.Tensor, ...] = ()) -> tuple[tuple[float, float, float], list[torch.Tensor]]:
+    """(seconds of the forward, the first backward with a graph and the second backward to x and `params` of
+    forward(x0); the tensors they computed: h, the first backward's gradient, the second's gradients)."""
     x = x0.detach().requires_grad_(True)
     t0 = time.perf_counter()
     h = forward(x)
     t1 = time.perf_counter()
     (dh,) = torch.autograd.grad(h, x, grad_outputs=g1, create_graph=True)
     t2 = time.perf_counter()
-    torch.autograd.grad([h, dh], [x, *params], grad_outputs=[g2, g3])
-    return t1 - t0, t2 - t1, time.perf_counter() - t2
+    grads = torch.autograd.grad([h, dh], [x, *params], grad_outputs=[g2, g3])
+    return (t1 - t0, t2 - t1, time.perf_counter() - t2), [h, dh, *grads]
 
 
 def hidden_layer(layer: nn.Linear, act: nn.Module):
@@ -79,7 +80,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
         passes(act)
     for _ in range(args.repeats):
         for name, act in impls.items():
-            times[name].append(passes(act))
+            times[name].append(passes(act)[0])
     rows = []
     for name, runs in times.items():
         med = [statistics.median(t) * 1000 for t in zip(*runs)]
