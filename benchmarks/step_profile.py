@@ -90,9 +90,10 @@ def _factor(shape: tuple[int, ...], transposed: bool, dtype: torch.dtype) -> tor
     return torch.randn(*shape[:-2], shape[-1], shape[-2], dtype=dtype).transpose(-1, -2)
 
 
-def _linear(x: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
-    """oneDNN's linear with a bias, as `linear_kernel=onednn` calls it."""
-    return torch.ops.mkldnn._linear_pointwise(x, weight, weight[:, 0], "none", [], "")
+def _linear(weight: torch.Tensor):
+    """x -> oneDNN's linear of x with `weight` and a bias, as `linear_kernel=onednn` calls it."""
+    bias = torch.zeros(weight.shape[0], dtype=weight.dtype)
+    return lambda x, weight: torch.ops.mkldnn._linear_pointwise(x, weight, bias, "none", [], "")
 
 
 def matmul_floor(calls: collections.Counter, repeats: int = 5) -> dict:
@@ -102,7 +103,7 @@ def matmul_floor(calls: collections.Counter, repeats: int = 5) -> dict:
     for (name, dtype, a_shape, b_shape, layout), count in calls.items():
         a = _factor(a_shape, layout[0], getattr(torch, dtype))
         b = _factor(b_shape, layout[1], getattr(torch, dtype))
-        product = {"bmm": torch.bmm, "baddbmm": torch.bmm, LINEAR: _linear}.get(name, torch.mm)
+        product = _linear(b) if name == LINEAR else {"bmm": torch.bmm, "baddbmm": torch.bmm}.get(name, torch.mm)
         product(a, b)
         samples = []
         for _ in range(repeats):

@@ -13,10 +13,13 @@ from torch.utils._python_dispatch import TorchDispatchMode
 from ncsdf.models import linear
 from ncsdf.models.color import ColorNet
 from ncsdf.models.geometry import MLPGeometry
-from ncsdf.models.grid import GridGeometry
-from ncsdf.models.hybrid import HybridGeometry
 from ncsdf.models.linear import hidden_linear, takes_onednn_path
-from tests.conftest import compose_config
+from tests.conftest import (
+    TINY_GEOMETRIES,
+    compose_config,
+    perturbed_pair,
+    tiny_geometry,
+)
 
 needs_onednn_bf16 = pytest.mark.skipif(not linear.ONEDNN_BF16, reason="torch runs bf16 products with oneDNN only on "
                                        "CPUs with AVX-512 (or AMX); elsewhere linear_kernel=onednn is the native path")
@@ -99,34 +102,20 @@ def test_unknown_kernel_is_rejected_by_name():
         MLPGeometry(num_layers=2, hidden_dim=16, feature_dim=4, skip_layers=(), linear_kernel="fast")
 
 
-MODELS = {
-    "mlp": lambda k, s: MLPGeometry(num_layers=4, hidden_dim=64, feature_dim=16, skip_layers=(2,), hidden_precision="bf16",
-                                    softplus_impl=s, linear_kernel=k),
-    "grid": lambda k, s: GridGeometry(min_resolution=4, max_resolution=16, feature_dim=16, hidden_dim=32,
-                                      hidden_precision="bf16", softplus_impl=s, linear_kernel=k),
-    "hybrid": lambda k, s: HybridGeometry(hidden_dim=64, smooth_dim=16, max_resolution=16, decoder_hidden_dim=32,
-                                          feature_dim=16, hidden_precision="bf16", softplus_impl=s, linear_kernel=k),
-}
-
-
 @needs_onednn_bf16
 @pytest.mark.parametrize("softplus", ["native", "fused"])
-@pytest.mark.parametrize("name", sorted(MODELS))
+@pytest.mark.parametrize("name", TINY_GEOMETRIES)
 def test_bf16_geometries_and_colour_net_compute_the_same_bits(name, softplus):
     """Each geometry's SDF, features and SDF gradient, the colour net's rgb on them, and every parameter gradient of
     a loss on all of them; the fused Softplus covers the skip layer whose join is scaled in the weight."""
-    torch.manual_seed(0)
+    geometries = perturbed_pair(
+        lambda kernel: tiny_geometry(name, hidden_precision="bf16", softplus_impl=softplus, linear_kernel=kernel),
+        "native", "onednn")
     models = {}
-    for kernel in ("native", "onednn"):
+    for kernel, geometry in zip(("native", "onednn"), geometries):
         torch.manual_seed(0)
-        geometry = MODELS[name](kernel, softplus)
-        color = ColorNet(feature_dim=16, hidden_dim=32, num_layers=2, hidden_precision="bf16", linear_kernel=kernel)
-        models[kernel] = (geometry, color)
-    with torch.no_grad():  # away from the initial sphere, the same offsets for both
-        offsets = [0.05 * torch.randn_like(p) for p in models["native"][0].parameters()]
-        for geometry, _ in models.values():
-            for p, d in zip(geometry.parameters(), offsets):
-                p.add_(d)
+        models[kernel] = (geometry, ColorNet(feature_dim=16, hidden_dim=32, num_layers=2, hidden_precision="bf16",
+                                             linear_kernel=kernel))
     x = torch.rand(2048, 3) * 1.6 - 0.8
     dirs = nn.functional.normalize(torch.randn(2048, 3), dim=-1)
     results = {}

@@ -8,13 +8,13 @@ import copy
 
 import pytest
 import torch
+from torch.utils._python_dispatch import TorchDispatchMode
 
 from ncsdf.models.color import ColorNet
 from ncsdf.models.compensation import NormalCompensation
 from ncsdf.models.geometry import MLPGeometry
-from ncsdf.models.grid import GridGeometry
-from ncsdf.models.hybrid import HybridGeometry
 from ncsdf.models.mlp import MLP
+from tests.conftest import TINY_GEOMETRIES, tiny_geometry
 
 # bf16 keeps 8 bits of mantissa: relative errors of ~1e-2 after a few layers. Stated tolerances:
 REL_VALUE = 0.03      # SDF, features, colours: |fast - exact| / (|exact| scale)
@@ -34,17 +34,10 @@ def fast_copy(module: torch.nn.Module) -> torch.nn.Module:
     return fast
 
 
-GEOMETRIES = {
-    "mlp": lambda: MLPGeometry(num_layers=4, hidden_dim=64, feature_dim=16, skip_layers=(2,)),
-    "grid": lambda: GridGeometry(min_resolution=4, max_resolution=16, feature_dim=16, hidden_dim=32),
-    "hybrid": lambda: HybridGeometry(hidden_dim=64, smooth_dim=16, max_resolution=16, decoder_hidden_dim=32, feature_dim=16),
-}
-
-
-@pytest.mark.parametrize("name", sorted(GEOMETRIES))
+@pytest.mark.parametrize("name", TINY_GEOMETRIES)
 def test_geometry_bf16_matches_fp32(name):
     torch.manual_seed(0)
-    exact = GEOMETRIES[name]()
+    exact = tiny_geometry(name)
     with torch.no_grad():  # move away from the initial sphere so that the hidden layers matter
         for p in exact.parameters():
             p.add_(0.05 * torch.randn_like(p))
@@ -96,19 +89,27 @@ def test_fp32_path_is_exactly_the_plain_sequential():
     assert torch.equal(mlp(x), torch.nn.Sequential(*list(mlp))(x))
 
 
-def linear_row_counts(module: torch.nn.Module) -> tuple[list[int], list]:
-    """Records the row count of every Linear input of `module`: (the list, filled as it runs; the hooks' handles)."""
-    seen: list[int] = []
-    handles = [m.register_forward_pre_hook(lambda _, args: seen.append(args[0].reshape(-1, args[0].shape[-1]).shape[0]))
-               for m in module.modules() if isinstance(m, torch.nn.Linear)]
-    return seen, handles
+class ProductSizes(TorchDispatchMode):
+    """The sizes of every operand of every matrix product dispatched while active, forward and backward (the
+    hidden layers' products are functional calls, `F.linear` or oneDNN's linear, not Linear modules' forwards)."""
+
+    PRODUCTS = ("mm", "addmm", "bmm", "_linear_pointwise")
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.sizes: set[int] = set()
+
+    def __torch_dispatch__(self, func, types, args=(), kwargs=None):
+        if func.overloadpacket.__name__ in self.PRODUCTS:
+            self.sizes.update(size for a in args if isinstance(a, torch.Tensor) for size in a.shape)
+        return func(*args, **(kwargs or {}))
 
 
 @pytest.mark.parametrize("name", ["compensation_mlp", "sdf_mlp"])
 def test_bf16_row_counts_are_bucketed_without_changing_values_or_gradients(name, monkeypatch):
     """Under bf16 the MLPs pad their rows to a multiple of ROW_BUCKET (oneDNN keeps a kernel per shape, so a
-    new row count each step grew memory): the layers see only bucketed counts, and the values, SDF gradients
-    and parameter gradients equal those of the unpadded evaluation (ROW_BUCKET = 1)."""
+    new row count each step grew memory): the products see only the bucketed count, forward and backward, and the
+    values, SDF gradients and parameter gradients equal those of the unpadded evaluation (ROW_BUCKET = 1)."""
     from ncsdf.models import mlp as mlp_module
 
     torch.manual_seed(0)
@@ -131,11 +132,10 @@ def test_bf16_row_counts_are_bucketed_without_changing_values_or_gradients(name,
 
     for rows in (1000, 1500, 2049):
         x = torch.rand(rows, 30 if name == "compensation_mlp" else 3) * 1.6 - 0.8
-        seen, handles = linear_row_counts(model)
-        bucketed = evaluate(x)
-        assert seen and all(n % mlp_module.ROW_BUCKET == 0 for n in seen), seen
-        for handle in handles:
-            handle.remove()
+        with ProductSizes() as products:
+            bucketed = evaluate(x)
+        padded = -(-rows // mlp_module.ROW_BUCKET) * mlp_module.ROW_BUCKET
+        assert padded in products.sizes and rows not in products.sizes, (rows, sorted(products.sizes))
         monkeypatch.setattr(mlp_module, "ROW_BUCKET", 1)
         plain = evaluate(x)
         monkeypatch.undo()
@@ -157,10 +157,7 @@ def test_bf16_feature_rows_and_the_fused_skip_join_match_fp32(name):
     join's 1/sqrt(2) in the layer's weight instead of a pass over the join) against the exact fp32 path, within bf16's
     tolerance; the features come out in bf16, the SDF and its gradient in fp32 and bit for bit as with fp32 feature rows
     (the SDF row does not read the feature rows)."""
-    build = {
-        "mlp": lambda **kw: MLPGeometry(num_layers=4, hidden_dim=64, feature_dim=16, skip_layers=(2,), **kw),
-        "grid": lambda **kw: GridGeometry(min_resolution=4, max_resolution=16, feature_dim=16, hidden_dim=32, **kw),
-    }[name]
+    build = lambda **options: tiny_geometry(name, **options)
     torch.manual_seed(0)
     exact = build()
     with torch.no_grad():

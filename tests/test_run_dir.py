@@ -245,27 +245,27 @@ def test_train_speed_keeps_going_past_a_config_that_fails(capsys):
 
 
 def test_softplus_speed_times_both_implementations_on_the_same_activation():
-    rows = load_benchmark("softplus_speed").main(["--rows", "512", "--width", "16", "--repeats", "1", "--dtype", "fp32"])
+    rows = load_benchmark("softplus_speed").main(["--rows", "8192", "--width", "64", "--repeats", "1", "--dtype", "fp32"])
     assert [r["softplus"] for r in rows] == ["native", "fused"]
     for r in rows:
-        assert r["rows"] == 512 and r["width"] == 16 and r["dtype"] == "fp32"
+        assert r["rows"] == 8192 and r["width"] == 64 and r["dtype"] == "fp32"
         assert min(r["forward_ms"], r["first_backward_ms"], r["second_backward_ms"]) > 0
 
 
 def test_softplus_speed_times_a_whole_layer_both_ways():
-    rows = load_benchmark("softplus_speed").main(["--layer", "--rows", "512", "--width", "16", "--repeats", "1",
+    rows = load_benchmark("softplus_speed").main(["--layer", "--rows", "8192", "--width", "64", "--repeats", "1",
                                                   "--dtype", "bf16"])
     assert [r["softplus"] for r in rows] == ["native", "fused"]
     for r in rows:
-        assert r["layer"] and r["rows"] == 512 and r["dtype"] == "bf16"
+        assert r["layer"] and r["rows"] == 8192 and r["dtype"] == "bf16"
         assert min(r["forward_ms"], r["first_backward_ms"], r["second_backward_ms"]) > 0
 
 
 def test_linear_speed_times_both_kernels_on_the_same_layer():
-    rows = load_benchmark("linear_speed").main(["--rows", "2048", "--width", "16", "--repeats", "1"])
+    rows = load_benchmark("linear_speed").main(["--rows", "8192", "--width", "64", "--repeats", "1"])
     assert [r["linear_kernel"] for r in rows] == ["onednn", "native"]
     for r in rows:
-        assert r["rows"] == 2048 and r["width"] == 16 and r["same_bits"]
+        assert r["rows"] == 8192 and r["width"] == 64 and r["same_bits"]
         assert min(r["forward_ms"], r["first_backward_ms"], r["second_backward_ms"]) > 0
     assert not rows[1]["onednn_path"]
 

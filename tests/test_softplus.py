@@ -8,10 +8,8 @@ import pytest
 import torch
 from torch import nn
 
-from ncsdf.models.geometry import MLPGeometry
-from ncsdf.models.grid import GridGeometry
-from ncsdf.models.hybrid import HybridGeometry
 from ncsdf.models.softplus import FusedSoftplus, softplus_factory
+from tests.conftest import TINY_GEOMETRIES, perturbed_pair, tiny_geometry
 
 BETA = 100.0
 
@@ -40,28 +38,6 @@ def test_values_and_two_derivatives_match_native(compile):
     assert dd0.abs().max() > 20  # the second derivative was really exercised
 
 
-GEOMETRIES = {
-    "mlp": lambda impl: MLPGeometry(num_layers=4, hidden_dim=64, feature_dim=16, skip_layers=(2,), softplus_impl=impl),
-    "grid": lambda impl: GridGeometry(min_resolution=4, max_resolution=16, feature_dim=16, hidden_dim=32,
-                                      softplus_impl=impl),
-    "hybrid": lambda impl: HybridGeometry(hidden_dim=64, smooth_dim=16, max_resolution=16, decoder_hidden_dim=32,
-                                          feature_dim=16, softplus_impl=impl),
-}
-
-
-def perturbed_pair(build):
-    """build("native") moved off its initial sphere (so every layer's curvature matters), and build("fused")
-    with the same weights: the model the config switch builds, compared on equal parameters."""
-    torch.manual_seed(0)
-    native = build("native")
-    with torch.no_grad():
-        for p in native.parameters():
-            p.add_(0.05 * torch.randn_like(p))
-    fused = build("fused")
-    fused.load_state_dict(native.state_dict())
-    return native, fused
-
-
 def eikonal_step(model: nn.Module, x: torch.Tensor):
     sdf, feature, grad = model.sdf_and_gradient(x, create_graph=True)
     loss = sdf.abs().mean() + ((grad.norm(dim=-1) - 1) ** 2).mean() + feature.square().mean()
@@ -70,9 +46,9 @@ def eikonal_step(model: nn.Module, x: torch.Tensor):
     return sdf.detach(), grad.detach(), flat
 
 
-@pytest.mark.parametrize("name", sorted(GEOMETRIES))
+@pytest.mark.parametrize("name", TINY_GEOMETRIES)
 def test_geometry_with_fused_softplus_matches_native(name):
-    native, fused = perturbed_pair(GEOMETRIES[name])
+    native, fused = perturbed_pair(lambda impl: tiny_geometry(name, softplus_impl=impl), "native", "fused")
     # the config switch builds FusedSoftplus everywhere nn.Softplus was
     assert not any(isinstance(m, nn.Softplus) for m in fused.modules())
     assert any(isinstance(m, FusedSoftplus) for m in fused.modules())
@@ -84,20 +60,11 @@ def test_geometry_with_fused_softplus_matches_native(name):
     assert float((p1 - p0).norm() / p0.norm()) < 1e-4
 
 
-BF16_GEOMETRIES = {
-    "mlp": lambda impl: MLPGeometry(num_layers=4, hidden_dim=64, feature_dim=16, skip_layers=(2,),
-                                    hidden_precision="bf16", softplus_impl=impl),
-    "grid": lambda impl: GridGeometry(min_resolution=4, max_resolution=16, feature_dim=16, hidden_dim=32,
-                                      hidden_precision="bf16", softplus_impl=impl),
-    "hybrid": lambda impl: HybridGeometry(hidden_dim=64, smooth_dim=16, max_resolution=16, decoder_hidden_dim=32,
-                                          feature_dim=16, hidden_precision="bf16", softplus_impl=impl),
-}
-
-
-@pytest.mark.parametrize("name", sorted(BF16_GEOMETRIES))
+@pytest.mark.parametrize("name", TINY_GEOMETRIES)
 def test_fused_under_bf16_autocast_matches_native_under_bf16(name):
     """Under bf16, in the SDF MLPs and in the plain MLPs of the grid and hybrid decoders."""
-    native, fused = perturbed_pair(BF16_GEOMETRIES[name])
+    native, fused = perturbed_pair(lambda impl: tiny_geometry(name, hidden_precision="bf16", softplus_impl=impl),
+                                   "native", "fused")
     x = torch.rand(2048, 3) * 1.6 - 0.8
     s0, g0, p0 = eikonal_step(native, x)
     s1, g1, p1 = eikonal_step(fused, x)

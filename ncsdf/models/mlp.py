@@ -259,10 +259,10 @@ class SDFMLP(nn.Module):
             if i == last:
                 break
             with hidden_autocast(h, enabled=mixed and 0 < i):  # the input layer stays fp32
+                weight = layer.weight * SKIP_SCALE if join_in_weight else layer.weight
                 if mixed and 0 < i:
-                    z = hidden_linear(h, layer.weight * SKIP_SCALE if join_in_weight else layer.weight, layer.bias,
-                                      self.linear_kernel)
+                    z = hidden_linear(h, weight, layer.bias, self.linear_kernel)
                 else:
-                    z = nn.functional.linear(h, layer.weight * SKIP_SCALE, layer.bias) if join_in_weight else layer(h)
+                    z = nn.functional.linear(h, weight, layer.bias)
                 h = apply_layer(self.activation, z, next_mixed=mixed and i + 1 < last)
         return h.float() if mixed else h
