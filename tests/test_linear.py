@@ -80,6 +80,30 @@ def test_first_backward_computes_only_the_input_gradient_and_the_full_backward_a
         weight.grad = bias.grad = None
 
 
+@needs_onednn_bf16
+def test_relu_inside_the_product_computes_the_bits_of_linear_then_relu():
+    """`relu=True` (the colour net's layers): ReLU in oneDNN's kernel, the same bits as F.linear under autocast and
+    then ReLU, in the values, an input gradient taken with create_graph and the parameter gradients of a loss on
+    it; no separate ReLU pass runs forward."""
+    torch.manual_seed(0)
+    weight, bias = torch.randn(64, 64, requires_grad=True), torch.randn(64, requires_grad=True)
+    x0 = torch.randn(2048, 64).bfloat16()
+    results, forward_ops = [], []
+    for kernel in ("native", "onednn"):
+        x = x0.clone().requires_grad_(True)
+        with CountOps() as forward:
+            h = hidden_linear(x, weight, bias, kernel, relu=True)
+        (grad_x,) = torch.autograd.grad(h.float().square().sum(), x, create_graph=True)
+        loss = grad_x.float().square().sum()
+        results.append([h, grad_x, loss, *torch.autograd.grad(loss, [weight, bias])])
+        forward_ops.append(forward.counts)
+    assert (results[0][0] == 0).any() and (results[0][0] > 0).any()  # the ReLU cut some values and kept others
+    for i, (a, b) in enumerate(zip(*results)):
+        assert torch.equal(a, b), (i, float((a.float() - b.float()).abs().max()))
+    relu_ops = {"relu", "clamp_min", "threshold"}
+    assert relu_ops & set(forward_ops[0]) and not relu_ops & set(forward_ops[1]), forward_ops
+
+
 @pytest.mark.filterwarnings("ignore:TF32 acceleration")
 def test_other_products_take_the_native_path():
     x = torch.randn(2048, 64, dtype=torch.bfloat16)

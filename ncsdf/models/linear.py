@@ -61,29 +61,37 @@ def _will_get_gradient(t: torch.Tensor) -> bool:
 
 
 class _OneDNNLinear(torch.autograd.Function):
-    """x W^T + b for bf16 x (N, in), W (out, in), b (out,), the bias in oneDNN's kernel; addmm's derivatives."""
+    """x W^T + b for bf16 x (N, in), W (out, in), b (out,), the bias in oneDNN's kernel; addmm's derivatives.
+    With `relu`, ReLU(x W^T + b) with the ReLU in the kernel too, and ReLU's derivative from the output, as
+    autograd's ReLU node takes it."""
 
     @staticmethod
-    def forward(ctx, x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
-        ctx.save_for_backward(x, weight, bias)
-        return torch.ops.mkldnn._linear_pointwise(x, weight, bias, "none", [], "")
+    def forward(ctx, x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor, relu: bool) -> torch.Tensor:
+        out = torch.ops.mkldnn._linear_pointwise(x, weight, bias, "relu" if relu else "none", [], "")
+        ctx.save_for_backward(x, weight, bias, out if relu else None)
+        return out
 
     @staticmethod
     def backward(ctx, grad: torch.Tensor):
-        x, weight, bias = ctx.saved_tensors
-        want_x, want_weight, want_bias = ctx.needs_input_grad
+        x, weight, bias, out = ctx.saved_tensors
+        if out is not None:
+            grad = torch.ops.aten.threshold_backward(grad, out, 0)
+        want_x, want_weight, want_bias, _ = ctx.needs_input_grad
         grad_x = grad.mm(weight) if want_x and _will_get_gradient(x) else None
         grad_weight = grad.t().mm(x) if want_weight and _will_get_gradient(weight) else None
         grad_bias = grad.sum(0) if want_bias and _will_get_gradient(bias) else None
-        return grad_x, grad_weight, grad_bias
+        return grad_x, grad_weight, grad_bias, None
 
 
-def hidden_linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None, kernel: str) -> torch.Tensor:
-    """A hidden layer's product x W^T + b in bf16 (x 2-D), as `F.linear` under bf16 autocast computes it: with
-    `kernel="onednn"` on CPU the bias inside oneDNN's product (the same bits), else `F.linear` itself."""
+def hidden_linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None, kernel: str,
+                  relu: bool = False) -> torch.Tensor:
+    """A hidden layer's product x W^T + b in bf16 (x 2-D), as `F.linear` under bf16 autocast computes it, and with
+    `relu` the ReLU of it: with `kernel="onednn"` on CPU the bias (and the ReLU) inside oneDNN's product (the same
+    bits: ReLU commutes with the rounding to bf16), else `F.linear` (and `relu`) itself."""
     if takes_onednn_path(x, weight, bias, kernel):
         # autocast's casts (a no-op for a bf16 x); a cast fp32 parameter has the cast's node
         x, weight, bias = (_with_node(t.to(torch.bfloat16)) for t in (x, weight, bias))
-        return _OneDNNLinear.apply(x, weight, bias)
+        return _OneDNNLinear.apply(x, weight, bias, relu)
     with torch.autocast(x.device.type, dtype=torch.bfloat16):
-        return nn.functional.linear(x, weight, bias)
+        z = nn.functional.linear(x, weight, bias)
+    return torch.relu(z) if relu else z

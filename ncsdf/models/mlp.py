@@ -118,13 +118,18 @@ class MLP(nn.Sequential):
         last = len(modules) - 1
         first_mixed = 1 if self.exact_input else 0
         h, rows = bucket_rows(x)
+        fused_relu = False
         for i, module in enumerate(modules):
+            if fused_relu:  # this ReLU ran inside the previous layer's product
+                fused_relu = False
+                continue
             if i == last:
                 h = h.float()
             mixed = first_mixed <= i < last
             with hidden_autocast(h, enabled=mixed):  # the output Linear stays fp32
                 if mixed and isinstance(module, nn.Linear):
-                    h = hidden_linear(h, module.weight, module.bias, self.linear_kernel)
+                    fused_relu = type(modules[i + 1]) is nn.ReLU
+                    h = hidden_linear(h, module.weight, module.bias, self.linear_kernel, relu=fused_relu)
                 else:
                     h = apply_layer(module, h, next_mixed=first_mixed <= i + 1 < last)
         return unbucket_rows(h, rows, x)
