@@ -261,11 +261,13 @@ def test_softplus_speed_times_a_whole_layer_both_ways():
         assert min(r["forward_ms"], r["first_backward_ms"], r["second_backward_ms"]) > 0
 
 
-def test_linear_speed_times_both_kernels_on_the_same_layer():
-    rows = load_benchmark("linear_speed").main(["--rows", "8192", "--width", "64", "--repeats", "1"])
+@pytest.mark.parametrize("relu", [False, True])
+def test_linear_speed_times_both_kernels_on_the_same_layer(relu):
+    rows = load_benchmark("linear_speed").main(["--rows", "8192", "--width", "64", "--repeats", "1"]
+                                               + (["--relu"] if relu else []))
     assert [r["linear_kernel"] for r in rows] == ["onednn", "native"]
     for r in rows:
-        assert r["rows"] == 8192 and r["width"] == 64 and r["same_bits"]
+        assert r["rows"] == 8192 and r["width"] == 64 and r["same_bits"] and r["relu"] is relu
         assert min(r["forward_ms"], r["first_backward_ms"], r["second_backward_ms"]) > 0
     assert not rows[1]["onednn_path"]
 
