@@ -15,7 +15,8 @@ This host's speed drifts (up to 2x within an hour on the 2-core CPUs measured), 
 `reference_gflops`: the rate of one 65536 x 256 by 256 x 256 product in the hidden layers' precision, timed just
 before and just after the config's steps (medians of 10), and on Linux `cpu_steal_fraction`: the share of the
 machine's CPU time that the hypervisor gave to other guests during the steps (/proc/stat's "steal"). Compare step
-times across runs only with both in view.
+times across runs only with both in view. `step_ms` and `minor_page_faults` list each timed step: a process faults
+its memory in over its first steps (~1 GB in the equal-work setting's second step), which makes them slower.
 """
 
 from __future__ import annotations
@@ -28,6 +29,11 @@ import sys
 import time
 from pathlib import Path
 
+try:
+    import resource
+except ImportError:  # not on Windows
+    resource = None
+
 import lightning as L
 import torch
 from hydra import compose, initialize_config_dir
@@ -38,12 +44,20 @@ from ncsdf.train import apply_process_settings, resolve_auto_choices
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
 
+def minor_page_faults() -> int | None:
+    """The process's minor page faults so far (getrusage), or None where there is no `resource` module."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt if resource is not None else None
+
+
 class StepTimer(L.Callback):
-    """Wall time of each optimisation step, synchronised on CUDA."""
+    """Wall time of each optimisation step, synchronised on CUDA, and the minor page faults within it: a step that
+    still faults memory in (a process's first steps) is slower than the steady one."""
 
     def __init__(self) -> None:
         self.times: list[float] = []
+        self.faults: list[int | None] = []
         self._start = 0.0
+        self._faults: int | None = None
 
     def _sync(self, module) -> None:
         if module.device.type == "cuda":
@@ -51,11 +65,14 @@ class StepTimer(L.Callback):
 
     def on_train_batch_start(self, trainer, pl_module, batch, batch_idx) -> None:
         self._sync(pl_module)
+        self._faults = minor_page_faults()
         self._start = time.perf_counter()
 
     def on_train_batch_end(self, trainer, pl_module, outputs, batch, batch_idx) -> None:
         self._sync(pl_module)
         self.times.append(time.perf_counter() - self._start)
+        now = minor_page_faults()
+        self.faults.append(None if now is None or self._faults is None else now - self._faults)
 
 
 def device_name() -> str:
@@ -146,6 +163,8 @@ def time_config(overrides: list[str], steps: int, warmup: int) -> dict:
         "max_ms": round(max(ms), 1),
         "rays_per_s": round(cfg.schedule.rays_per_batch / (median / 1000.0)),
         "steps": len(ms),
+        "step_ms": [round(t, 1) for t in ms],  # in order: the median leaves out a first step that still faults
+        "minor_page_faults": timer.faults[warmup:],
         "peak_memory_mb": peak,
         "reference_gflops": {"dtype": str(dtype).removeprefix("torch."), "before": before, "after": after},
         "cpu_steal_fraction": steal,

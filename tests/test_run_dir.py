@@ -116,6 +116,9 @@ def test_benchmarks_that_build_from_config(capsys):
     assert any(r.get("position_input") is False for r in rows)
     assert any(r.get("stage") == 1 for r in rows)
     assert result["steps"] == 2 and np.isfinite(result["median_ms"])
+    assert len(result["step_ms"]) == 2 and abs(result["median_ms"] - float(np.median(result["step_ms"]))) <= 0.1
+    faults = result["minor_page_faults"]
+    assert len(faults) == 2 and all(f is None or f >= 0 for f in faults)
     reference = result["reference_gflops"]
     assert reference["dtype"] == "float32" and reference["before"] > 0 and reference["after"] > 0
     steal = result["cpu_steal_fraction"]
