@@ -1,4 +1,4 @@
-"""Entry point: `python launch.py [overrides]` composes conf/ and hands it to ncsdf.train.run."""
+"""Entry point: `python launch.py [overrides]` composes ncsdf/conf/ and hands it to ncsdf.train.run."""
 
 import hydra
 from omegaconf import DictConfig
@@ -6,7 +6,7 @@ from omegaconf import DictConfig
 from ncsdf.train import run
 
 
-@hydra.main(version_base="1.3", config_path="conf", config_name="config")
+@hydra.main(version_base="1.3", config_path="ncsdf/conf", config_name="config")
 def main(cfg: DictConfig) -> float | None:
     return run(cfg)
 

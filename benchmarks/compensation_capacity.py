@@ -28,7 +28,7 @@ from ncsdf.models.compensation import NormalCompensation
 from ncsdf.render.rays import world_to_camera
 from ncsdf.systems.losses import angle_deg, normal_loss
 
-CONF = Path(__file__).resolve().parents[1] / "conf"
+CONF = Path(__file__).resolve().parents[1] / "ncsdf" / "conf"
 
 
 def pixel_samples(scene: Scene) -> tuple[torch.Tensor, ...]:

@@ -32,7 +32,7 @@ from ncsdf.models.geometry import MLPGeometry
 from ncsdf.models.grid_encoding import MultiResGrid, corner_weights
 from ncsdf.models.hybrid import HybridGeometry
 
-CONF = Path(__file__).resolve().parents[1] / "conf"
+CONF = Path(__file__).resolve().parents[1] / "ncsdf" / "conf"
 
 
 def encoding_jacobian(encoding, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

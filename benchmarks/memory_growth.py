@@ -22,7 +22,7 @@ from hydra.utils import instantiate
 from ncsdf.systems.ncsdf import NCSDFSystem
 from ncsdf.train import apply_process_settings
 
-CONF = Path(__file__).resolve().parents[1] / "conf"
+CONF = Path(__file__).resolve().parents[1] / "ncsdf" / "conf"
 
 
 def resident_mb() -> float:

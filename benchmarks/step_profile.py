@@ -42,7 +42,7 @@ from ncsdf.systems.ncsdf import NCSDFSystem
 from ncsdf.train import apply_process_settings
 from ncsdf.utils.numerics import flush_denormals
 
-CONF = Path(__file__).resolve().parents[1] / "conf"
+CONF = Path(__file__).resolve().parents[1] / "ncsdf" / "conf"
 
 
 class OpCounter(TorchDispatchMode):

@@ -41,7 +41,7 @@ from hydra.utils import instantiate
 
 from ncsdf.train import apply_process_settings, resolve_auto_choices
 
-CONF = Path(__file__).resolve().parents[1] / "conf"
+CONF = Path(__file__).resolve().parents[1] / "ncsdf" / "conf"
 
 
 def minor_page_faults() -> int | None:

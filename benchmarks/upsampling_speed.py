@@ -30,7 +30,7 @@ from ncsdf.render.volume import coarse_z, hierarchical_z, probe_depths
 from ncsdf.run_dir import load_run
 from ncsdf.train import apply_process_settings
 
-CONF = Path(__file__).resolve().parents[1] / "conf"
+CONF = Path(__file__).resolve().parents[1] / "ncsdf" / "conf"
 
 
 def main(argv: list[str] | None = None) -> None:

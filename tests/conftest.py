@@ -10,7 +10,7 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 
-CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
+from ncsdf.config_dir import CONFIG_DIR as CONF_DIR
 
 # A small network and a short schedule, so a CPU fit takes well under a minute.
 TINY_OVERRIDES = [

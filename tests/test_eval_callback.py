@@ -15,7 +15,7 @@ from ncsdf.eval.protocols import EvalSettings
 from ncsdf.eval.score import Evaluate
 from ncsdf.run_dir import write_mesh
 
-CONF = Path(__file__).resolve().parents[1] / "conf" / "eval"
+CONF = Path(__file__).resolve().parents[1] / "ncsdf" / "conf" / "eval"
 
 
 def plane(z: float, n: int = 41, size: float = 2.0) -> trimesh.Trimesh:
