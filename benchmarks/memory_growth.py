@@ -20,9 +20,9 @@ from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 
 from ncsdf.systems.ncsdf import NCSDFSystem
-from ncsdf.train import apply_process_settings
+from ncsdf.train import apply_machine_settings
 
-CONF = Path(__file__).resolve().parents[1] / "ncsdf" / "conf"
+from ncsdf.config_dir import CONFIG_DIR as CONF
 
 
 def resident_mb() -> float:
@@ -40,7 +40,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     L.seed_everything(0, verbose=False)
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         cfg = compose("config", overrides=args.overrides)
-    apply_process_settings(cfg)  # as training does
+    apply_machine_settings(cfg.machine)  # as training does
     dm = instantiate(cfg.dataset)
     dm.setup("fit")
     system = instantiate(cfg.system)

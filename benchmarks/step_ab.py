@@ -1,7 +1,7 @@
 """Two configs' training steps, alternated in one process: is B faster than A?
 
-    python benchmarks/step_ab.py "hidden_precision=fp32" "hidden_precision=bf16 softplus=fused"
-    python benchmarks/step_ab.py "system.fused_adam=false" "system.fused_adam=true" geometry=mlp nc=off --steps 16
+    python benchmarks/step_ab.py "hidden_precision=fp32" "hidden_precision=bf16"
+    python benchmarks/step_ab.py "compute=exact upsampling=cached" "compute=fast" geometry=mlp nc=off --steps 16
     python benchmarks/step_ab.py "" "system.backward_to_parameters=false" dataset=analytic/tiny schedule=paper
 
 This CPU's speed drifts between runs of a script (10-20% within minutes, up to 2x within an hour), more than
@@ -30,9 +30,9 @@ from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 
 from ncsdf.systems.ncsdf import NCSDFSystem
-from ncsdf.train import apply_process_settings
+from ncsdf.train import apply_machine_settings
 
-CONF = Path(__file__).resolve().parents[1] / "ncsdf" / "conf"
+from ncsdf.config_dir import CONFIG_DIR as CONF
 
 
 def build(overrides: list[str], weights: dict | None, stage: int):
@@ -71,11 +71,10 @@ def main(argv: list[str] | None = None) -> None:
     if cfg_b.dataset != cfg.dataset or cfg_b.schedule != cfg.schedule:
         raise SystemExit("step_ab.py: A and B must train on the same data and schedule; put dataset= and schedule "
                          "overrides in the common list, after the two quoted ones")
-    process_keys = ("flush_denormals", "keep_freed_memory", "threads")
-    if any(cfg_b.get(k) != cfg.get(k) for k in process_keys):
-        raise SystemExit(f"step_ab.py: {', '.join(process_keys)} are settings of the whole process and cannot "
+    if cfg_b.machine != cfg.machine:
+        raise SystemExit("step_ab.py: the machine group's settings belong to the whole process and cannot "
                          "alternate within one; compare them with two runs of benchmarks/train_speed.py")
-    apply_process_settings(cfg)
+    apply_machine_settings(cfg.machine)
     dm = instantiate(cfg.dataset)
     dm.setup("fit")
     total = cfg.schedule.max_steps

@@ -15,7 +15,7 @@ A freshly initialised model is faster than a trained one when subnormal floats a
 `--keep-denormals` the unflushed arithmetic. `--count-ops` counts the ATen ops one step dispatches, forward and
 backward: each op that computes is at least one kernel launch on a GPU, whose eager launch overhead bounds the
 step there from below however fast the kernels run; view ops (views, transposes, detach) compute nothing. Under
-the counter torch.compile'd kernels (`softplus=fused`, `grid_interpolation=fused`) run as eager ops, so count the
+the counter torch.compile'd kernels (the fused Softplus under bf16) run as eager ops, so count the
 native paths. `--matmul-floor` records every matrix product of one step (dtype, shape, operand layout) and times
 each one alone, as many times as the step calls it: the step cannot take less than that sum on this machine
 (the products already use every thread), whatever is done about the rest of it.
@@ -39,10 +39,10 @@ from torch.utils._python_dispatch import TorchDispatchMode
 
 from ncsdf.run_dir import load_run
 from ncsdf.systems.ncsdf import NCSDFSystem
-from ncsdf.train import apply_process_settings
+from ncsdf.train import apply_machine_settings
 from ncsdf.utils.numerics import flush_denormals
 
-CONF = Path(__file__).resolve().parents[1] / "ncsdf" / "conf"
+from ncsdf.config_dir import CONFIG_DIR as CONF
 
 
 class OpCounter(TorchDispatchMode):
@@ -62,7 +62,7 @@ class OpCounter(TorchDispatchMode):
         return func(*args, **(kwargs or {}))
 
 
-# op -> positions of its two factors; oneDNN's linear (`linear_kernel=onednn`) takes x and the (out, in) weight
+# op -> positions of its two factors; oneDNN's linear (ncsdf/kernels/linear.py) takes x and the (out, in) weight
 MATMULS = {"mm": (0, 1), "addmm": (1, 2), "bmm": (0, 1), "baddbmm": (1, 2), "_linear_pointwise": (0, 1)}
 LINEAR = "_linear_pointwise"
 
@@ -91,7 +91,7 @@ def _factor(shape: tuple[int, ...], transposed: bool, dtype: torch.dtype) -> tor
 
 
 def _linear(weight: torch.Tensor):
-    """x -> oneDNN's linear of x with `weight` and a bias, as `linear_kernel=onednn` calls it."""
+    """x -> oneDNN's linear of x with `weight` and a bias, as ncsdf/kernels/linear.py calls it."""
     bias = torch.zeros(weight.shape[0], dtype=weight.dtype)
     return lambda x, weight: torch.ops.mkldnn._linear_pointwise(x, weight, bias, "none", [], "")
 
@@ -149,7 +149,7 @@ def main(argv: list[str] | None = None) -> None:
         dm = instantiate(cfg.dataset)
         dm.setup("fit")
         system = instantiate(cfg.system)
-    apply_process_settings(cfg)  # as training does (freed memory kept, threads); subnormals as --keep-denormals says:
+    apply_machine_settings(cfg.machine)  # as training does (freed memory kept, threads); subnormals as --keep-denormals says:
     flush_denormals(not args.keep_denormals)
     optimizer = system.optimizer()  # training's own Adam (groups, lr, fused or not)
     total_steps = cfg.schedule.max_steps

@@ -3,15 +3,15 @@
     python benchmarks/train_speed.py                       # the default method at the paper schedule, 1024 rays
     python benchmarks/train_speed.py geometry=mlp sampler=random nc=off upsampling=network --rays 512 --steps 4 --warmup 1   # equal work
     python benchmarks/train_speed.py --rows all hidden_precision=bf16                                    # every row
-    python benchmarks/train_speed.py ... hidden_precision=bf16 softplus=fused   # the fast paths (on a GPU with bf16 the default; on CPUs a switch)
+    python benchmarks/train_speed.py ... hidden_precision=bf16                  # the bf16 fast paths (on a GPU with bf16 the default)
     python benchmarks/train_speed.py ... compute=exact                          # the exact path (and the up-sampling from the network)
 
 The equal-work comparison with NeuS's code needs `upsampling=network` (or `compute=exact`): the default
 `upsampling=cached` skips the network's no-grad up-sampling passes, with a refresh every 20 steps that only
-`mean_ms` over a multiple of 20 timed steps includes. Any Hydra override of conf/ is accepted; the dataset defaults to the tiny analytic room so the
+`mean_ms` over a multiple of 20 timed steps includes. Any Hydra override of ncsdf/conf/ is accepted; the dataset defaults to the tiny analytic room so the
 number measures the model, not data loading. Prints the device, the config and the median.
 
-This host's speed drifts (up to 2x within an hour on the 2-core CPUs measured), so each result also carries
+A shared host's speed drifts (up to 2x within an hour on the 2-core CPUs measured), so each result also carries
 `reference_gflops`: the rate of one 65536 x 256 by 256 x 256 product in the hidden layers' precision, timed just
 before and just after the config's steps (medians of 10), and on Linux `cpu_steal_fraction`: the share of the
 machine's CPU time that the hypervisor gave to other guests during the steps (/proc/stat's "steal"). Compare step
@@ -39,9 +39,10 @@ import torch
 from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 
-from ncsdf.train import apply_process_settings, resolve_auto_choices
+from ncsdf.compute import resolve_config
+from ncsdf.train import apply_machine_settings
 
-CONF = Path(__file__).resolve().parents[1] / "ncsdf" / "conf"
+from ncsdf.config_dir import CONFIG_DIR as CONF
 
 
 def minor_page_faults() -> int | None:
@@ -125,9 +126,9 @@ def time_config(overrides: list[str], steps: int, warmup: int) -> dict:
     """Median step time of one config over `steps` timed steps after `warmup` untimed ones."""
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         cfg = compose("config", overrides=overrides)
-    resolve_auto_choices(cfg)  # report the precision and Softplus that ran, not "auto"
+    resolve_config(cfg)  # report the precision that ran, not "auto"
     L.seed_everything(0, verbose=False)
-    apply_process_settings(cfg)  # as training does: subnormal flushing, freed memory kept (lasts for the process)
+    apply_machine_settings(cfg.machine)  # as training does: subnormal flushing, freed memory kept (lasts for the process)
     total = steps + warmup
     dm = instantiate(cfg.dataset)
     system = instantiate(cfg.system)
@@ -154,7 +155,7 @@ def time_config(overrides: list[str], steps: int, warmup: int) -> dict:
         "rays": cfg.schedule.rays_per_batch,
         "samples_per_ray": cfg.schedule.n_samples + cfg.schedule.n_importance,
         "hidden_precision": cfg.hidden_precision,
-        "softplus": cfg.softplus,
+        "compute": system.compute.describe(),
         "upsampling": "network" if cfg.upsampling is None else
                       f"cached {cfg.upsampling.resolution}^3 every {cfg.upsampling.refresh_every} steps",
         "median_ms": round(median, 1),

@@ -12,17 +12,16 @@ import lightning as L
 import torch
 from hydra.utils import instantiate
 from lightning.pytorch.callbacks import LearningRateMonitor, ModelCheckpoint
-from omegaconf import DictConfig, OmegaConf, open_dict
+from omegaconf import DictConfig, OmegaConf
 
 from ncsdf import run_dir as rd
+from ncsdf.compute import resolve_config
 from ncsdf.data.scene import SceneError
 from ncsdf.distributed import process_rank
 from ncsdf.loggers import finish_wandb_runs
-from ncsdf.models.mlp import check_precision
-from ncsdf.models.softplus import resolve_softplus
 from ncsdf.systems.neus import IncompatibleConfigError, NonFiniteLossError
 from ncsdf.utils.memory import keep_freed_memory
-from ncsdf.utils.numerics import float32_matmul_precision, flush_denormals
+from ncsdf.utils.numerics import flush_denormals
 
 log = logging.getLogger(__name__)
 
@@ -54,27 +53,14 @@ def job_threads(setting: int | str | None) -> int | None:
     return max(1, cores // n_jobs)
 
 
-def resolve_auto_choices(cfg: DictConfig) -> None:
-    """Replace the hardware-dependent `auto` values (`hidden_precision`, `softplus`) by what this machine runs
-    (ncsdf/utils/hardware.py), so that the run's saved config records the choice."""
-    if "hidden_precision" not in cfg or "softplus" not in cfg:
-        return
-    accelerator = str(OmegaConf.select(cfg, "trainer.accelerator", default="auto"))
-    device_type = "cpu" if accelerator == "cpu" else None
-    with open_dict(cfg):
-        cfg.hidden_precision = check_precision(cfg.hidden_precision, device_type)
-        cfg.softplus = resolve_softplus(cfg.softplus, cfg.hidden_precision, device_type)
-    log.info("hidden layers in %s, softplus %s", cfg.hidden_precision, cfg.softplus)
-
-
-def apply_process_settings(cfg: DictConfig) -> None:
-    """The process-wide settings a run asks for: subnormal flushing, the float32 matmul precision, freed memory kept
-    for reuse, torch threads."""
-    flush_denormals(bool(cfg.get("flush_denormals", True)))
-    float32_matmul_precision(str(cfg.get("float32_matmul_precision", "highest")))
-    if cfg.get("keep_freed_memory", True) and keep_freed_memory():
+def apply_machine_settings(machine: DictConfig | None) -> None:
+    """The process-wide settings of the `machine` group: subnormal flushing, freed memory kept for reuse, torch
+    threads. They change no value (tests/test_numerics.py, tests/test_memory.py), only how fast it comes."""
+    machine = machine or {}
+    flush_denormals(bool(machine.get("flush_denormals", True)))
+    if machine.get("keep_freed_memory", True) and keep_freed_memory():
         log.debug("malloc keeps freed memory for reuse")
-    threads = job_threads(cfg.get("threads"))
+    threads = job_threads(machine.get("threads"))
     if threads is not None:
         torch.set_num_threads(threads)
         log.info("torch threads: %d", threads)
@@ -133,8 +119,8 @@ def run(cfg: DictConfig) -> float | None:
     run_dir = resolve_run_dir(cfg)
     rank_zero = process_rank() == 0  # DDP ranks > 0 (trainer=ddp) share rank 0's run directory and write nothing
     try:
-        resolve_auto_choices(cfg)
-        apply_process_settings(cfg)  # before the run directory: a bad setting leaves no half-made run behind
+        resolve_config(cfg)
+        apply_machine_settings(cfg.get("machine"))  # before the run directory: a bad setting leaves no half-made run behind
         if rank_zero:
             rd.refuse_to_overwrite(run_dir, resuming=cfg.ckpt_path is not None)
             run_dir.mkdir(parents=True, exist_ok=True)

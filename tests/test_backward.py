@@ -1,4 +1,4 @@
-"""system.backward_to_parameters (the default): backward only into the trainable parameters.
+"""NeuSSystem.backward: backward only into the trainable parameters (the only path).
 
 The SDF gradient is taken w.r.t. a leaf holding the sample points, so a plain `loss.backward()` also
 computes that leaf's gradient through the encodings and the grid's trilinear weights, which nothing uses.
@@ -31,10 +31,14 @@ def record_sample_leaves(geometry: torch.nn.Module) -> list[torch.Tensor]:
     return leaves
 
 
-def one_backward(system: NeuSSystem, batch: dict) -> dict[str, torch.Tensor]:
+def one_backward(system: NeuSSystem, batch: dict, plain: bool) -> dict[str, torch.Tensor]:
+    """One loss's backward: the system's own (into the parameters) or, `plain`, `loss.backward()`."""
     torch.manual_seed(1)  # the same stratified jitter for both systems
     losses = system.compute_losses(system.render(batch["rays_o"], batch["rays_d"], training=True), batch)
-    system.backward(losses["total"])
+    if plain:
+        losses["total"].backward()
+    else:
+        system.backward(losses["total"])
     return losses
 
 
@@ -53,13 +57,11 @@ def test_parameter_gradients_equal_the_plain_backwards(overrides):
     if hasattr(pruned, "set_stage"):
         pruned.set_stage(2)
     plain = copy.deepcopy(pruned)
-    plain.hparams.backward_to_parameters = False
-    assert pruned.hparams.backward_to_parameters  # the default
     batch = dm.training_batch(5, 10)
     leaves = {}
     for name, system in (("plain", plain), ("pruned", pruned)):
         leaves[name] = record_sample_leaves(system.geometry)
-        one_backward(system, batch)
+        one_backward(system, batch, plain=name == "plain")
     assert leaves["plain"] and len(leaves["plain"]) == len(leaves["pruned"])
     assert all(x.grad is not None for x in leaves["plain"])  # what the plain backward computes for nothing
     assert all(x.grad is None for x in leaves["pruned"])
@@ -77,7 +79,7 @@ def test_training_backpropagates_through_the_systems_backward(tiny_cfg, monkeypa
     original = NeuSSystem.backward
 
     def counting(self, loss, *args, **kwargs):
-        calls.append(self.hparams.backward_to_parameters)
+        calls.append(loss.requires_grad)
         return original(self, loss, *args, **kwargs)
 
     monkeypatch.setattr(NeuSSystem, "backward", counting)

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from ncsdf.models import grid_encoding
-from ncsdf.models.corner_sum import corner_sum
+from ncsdf.kernels.corner_sum import corner_sum
 from ncsdf.models.grid_encoding import MultiResGrid
 
 

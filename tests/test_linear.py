@@ -1,4 +1,4 @@
-"""linear_kernel=onednn (the bf16 hidden layers' products with the bias inside oneDNN's kernel) against the plain path
+"""The bf16 hidden layers' products with the bias inside oneDNN's kernel (the only path) against the plain path
 it replaces, F.linear under bf16 autocast: the same bits forward, in the SDF gradient and in the parameter gradients of
 a loss on it; the first backward computes no parameter products; the switch reaches every MLP from the config."""
 
@@ -10,19 +10,24 @@ from hydra.utils import instantiate
 from torch import nn
 from torch.utils._python_dispatch import TorchDispatchMode
 
-from ncsdf.models import linear
+from ncsdf.compute import ComputePolicy
+from ncsdf.kernels import linear
+from ncsdf.kernels.linear import hidden_linear, takes_onednn_path
 from ncsdf.models.color import ColorNet
-from ncsdf.models.geometry import MLPGeometry
-from ncsdf.models.linear import hidden_linear, takes_onednn_path
-from tests.conftest import (
-    TINY_GEOMETRIES,
-    compose_config,
-    perturbed_pair,
-    tiny_geometry,
-)
+from tests.conftest import TINY_GEOMETRIES, perturbed_pair, tiny_geometry
 
 needs_onednn_bf16 = pytest.mark.skipif(not linear.ONEDNN_BF16, reason="torch runs bf16 products with oneDNN only on "
-                                       "CPUs with AVX-512 (or AMX); elsewhere linear_kernel=onednn is the native path")
+                                       "CPUs with AVX-512 (or AMX); elsewhere hidden_linear is the native path")
+
+
+def native_linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None, relu: bool = False) -> torch.Tensor:
+    """The plain path that oneDNN's replaces: F.linear under bf16 autocast (then ReLU)."""
+    with torch.autocast(x.device.type, dtype=torch.bfloat16):
+        z = nn.functional.linear(x, weight, bias)
+    return torch.relu(z) if relu else z
+
+
+LINEAR = {"native": native_linear, "onednn": hidden_linear}
 
 
 def two_layer_eikonal(kernel: str, leaf_bf16_weight: bool = False) -> list[torch.Tensor]:
@@ -33,7 +38,7 @@ def two_layer_eikonal(kernel: str, leaf_bf16_weight: bool = False) -> list[torch
     weight = hidden.weight.detach().bfloat16().requires_grad_() if leaf_bf16_weight else hidden.weight
     x = torch.randn(4096, 3, requires_grad=True)
     h = nn.functional.softplus(first(x), beta=10).bfloat16()
-    z = hidden_linear(h, weight, hidden.bias, kernel)
+    z = LINEAR[kernel](h, weight, hidden.bias)
     sdf = out(nn.functional.softplus(z, beta=10).float())
     (grad,) = torch.autograd.grad(sdf, x, torch.ones_like(sdf), create_graph=True)
     loss = ((grad.norm(dim=-1) - 1) ** 2).mean() + sdf.square().mean()
@@ -69,7 +74,7 @@ def test_first_backward_computes_only_the_input_gradient_and_the_full_backward_a
     weight, bias = torch.randn(64, 64, requires_grad=True), torch.randn(64, requires_grad=True)
     for kernel in ("native", "onednn"):
         x = torch.randn(2048, 64, dtype=torch.bfloat16, requires_grad=True)
-        z = hidden_linear(x, weight, bias, kernel)
+        z = LINEAR[kernel](x, weight, bias)
         with CountOps() as first:
             torch.autograd.grad(z, x, torch.ones_like(z), create_graph=True)
         assert first.counts.get("mm", 0) == 1 and first.counts.get("sum", 0) == 0, (kernel, first.counts)
@@ -92,7 +97,7 @@ def test_relu_inside_the_product_computes_the_bits_of_linear_then_relu():
     for kernel in ("native", "onednn"):
         x = x0.clone().requires_grad_(True)
         with CountOps() as forward:
-            h = hidden_linear(x, weight, bias, kernel, relu=True)
+            h = LINEAR[kernel](x, weight, bias, relu=True)
         (grad_x,) = torch.autograd.grad(h.float().square().sum(), x, create_graph=True)
         loss = grad_x.float().square().sum()
         results.append([h, grad_x, loss, *torch.autograd.grad(loss, [weight, bias])])
@@ -108,42 +113,37 @@ def test_relu_inside_the_product_computes_the_bits_of_linear_then_relu():
 def test_other_products_take_the_native_path():
     x = torch.randn(2048, 64, dtype=torch.bfloat16)
     weight, bias = torch.randn(64, 64), torch.randn(64)
-    assert takes_onednn_path(x, weight, bias, "onednn") is linear.ONEDNN_BF16
-    assert not takes_onednn_path(x, weight, bias, "native")
-    assert not takes_onednn_path(x, weight, None, "onednn")                   # no bias: addmm is not called
-    assert not takes_onednn_path(x[None], weight, bias, "onednn")             # 3-D input
-    assert not takes_onednn_path(x[:4, :8], weight[:8, :8], bias[:8], "onednn")  # a product torch keeps off oneDNN
+    assert takes_onednn_path(x, weight, bias) is linear.ONEDNN_BF16
+    assert not takes_onednn_path(x, weight, None)                   # no bias: addmm is not called
+    assert not takes_onednn_path(x[None], weight, bias)             # 3-D input
+    assert not takes_onednn_path(x[:4, :8], weight[:8, :8], bias[:8])  # a product torch keeps off oneDNN
     with torch.backends.mkldnn.flags(enabled=False):
-        assert not takes_onednn_path(x, weight, bias, "onednn")
+        assert not takes_onednn_path(x, weight, bias)
     for args in ((x, weight, None), (x[None], weight, bias)):
         with torch.autocast("cpu", dtype=torch.bfloat16):
             expected = nn.functional.linear(*args)
-        assert torch.equal(hidden_linear(*args, "onednn"), expected)
-
-
-def test_unknown_kernel_is_rejected_by_name():
-    with pytest.raises(ValueError, match="linear_kernel must be one of"):
-        MLPGeometry(num_layers=2, hidden_dim=16, feature_dim=4, skip_layers=(), linear_kernel="fast")
+        assert torch.equal(hidden_linear(*args), expected)
 
 
 @needs_onednn_bf16
 @pytest.mark.parametrize("softplus", ["native", "fused"])
 @pytest.mark.parametrize("name", TINY_GEOMETRIES)
-def test_bf16_geometries_and_colour_net_compute_the_same_bits(name, softplus):
+def test_bf16_geometries_and_colour_net_compute_the_same_bits(name, softplus, monkeypatch):
     """Each geometry's SDF, features and SDF gradient, the colour net's rgb on them, and every parameter gradient of
-    a loss on all of them; the fused Softplus covers the skip layer whose join is scaled in the weight."""
-    geometries = perturbed_pair(
-        lambda kernel: tiny_geometry(name, hidden_precision="bf16", softplus_impl=softplus, linear_kernel=kernel),
-        "native", "onednn")
+    a loss on all of them, with oneDNN's product and with the plain F.linear under autocast (oneDNN's path turned
+    off); the fused Softplus covers the skip layer whose join is scaled in the weight."""
+    policy = ComputePolicy(hidden_precision="bf16", fused_softplus=softplus == "fused", mixed_features=True)
+    geometries = perturbed_pair(lambda kernel: tiny_geometry(name, policy), "native", "onednn")
     models = {}
     for kernel, geometry in zip(("native", "onednn"), geometries):
         torch.manual_seed(0)
-        models[kernel] = (geometry, ColorNet(feature_dim=16, hidden_dim=32, num_layers=2, hidden_precision="bf16",
-                                             linear_kernel=kernel))
+        models[kernel] = (geometry, policy.apply(ColorNet(feature_dim=16, hidden_dim=32, num_layers=2)))
     x = torch.rand(2048, 3) * 1.6 - 0.8
     dirs = nn.functional.normalize(torch.randn(2048, 3), dim=-1)
     results = {}
     for kernel, (geometry, color) in models.items():
+        monkeypatch.setattr(linear, "takes_onednn_path", takes_onednn_path if kernel == "onednn" else
+                            lambda *args: False)
         sdf, feature, grad = geometry.sdf_and_gradient(x, create_graph=True)
         rgb = color(x, dirs, nn.functional.normalize(grad, dim=-1), feature)
         loss = sdf.abs().mean() + ((grad.norm(dim=-1) - 1) ** 2).mean() + rgb.square().mean()
@@ -152,12 +152,3 @@ def test_bf16_geometries_and_colour_net_compute_the_same_bits(name, softplus):
         results[kernel] = [geometry.sdf(x), sdf, feature, grad, rgb, loss, *(g for g in grads if g is not None)]
     for i, (a, b) in enumerate(zip(results["native"], results["onednn"])):
         assert torch.equal(a, b), (name, softplus, i, float((a.float() - b.float()).abs().max()))
-
-
-@pytest.mark.parametrize("overrides, kernel", [([], "onednn"), (["compute=exact"], "native"),
-                                               (["linear_kernel=native"], "native")])
-def test_linear_kernel_reaches_every_mlp_from_the_config(overrides, kernel):
-    system = instantiate(compose_config(["hidden_precision=bf16", "nc=on", *overrides]).system)
-    mlps = [m for m in system.modules() if hasattr(m, "linear_kernel")]
-    assert len(mlps) >= 4  # the hybrid's branch and decoder, the colour net, f_n
-    assert {m.linear_kernel for m in mlps} == {kernel}, overrides

@@ -24,14 +24,14 @@ def test_mesh_of_sdf_without_zero_crossing_is_a_clear_error():
 
 
 def test_sparse_grid_gives_the_dense_mesh_and_evaluates_fewer_points():
-    from ncsdf.mesh.extract import sparse_sdf_grid
+    from ncsdf.mesh.extract import evaluate_sdf_grid, marching_cubes_mesh, sparse_sdf_grid
 
     def rippled_sphere(p):
         return 0.5 - p.norm(dim=-1, keepdim=True) + 0.05 * torch.sin(8 * p[..., :1])
 
     for resolution in (97, 100):  # whole blocks, and a grid padded to whole blocks
-        dense = extract_mesh(rippled_sphere, resolution, progress=False)
-        sparse = extract_mesh(rippled_sphere, resolution, progress=False, sparse=True, chunk=4096)
+        dense = marching_cubes_mesh(evaluate_sdf_grid(rippled_sphere, resolution, progress=False))
+        sparse = extract_mesh(rippled_sphere, resolution, progress=False, chunk=4096)
         assert len(dense.faces) > 1000
         assert np.array_equal(dense.faces, sparse.faces) and np.array_equal(dense.vertices, sparse.vertices)
     _, share = sparse_sdf_grid(rippled_sphere, 129, progress=False)

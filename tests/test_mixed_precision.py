@@ -1,4 +1,4 @@
-"""hidden_precision=bf16 (the fast path) against the exact fp32 path: same weights, same inputs; values,
+"""ComputePolicy(hidden_precision="bf16") (the fast path, ncsdf/kernels/mixed_mlp.py) against the exact fp32 path: same weights, same inputs; values,
 SDF gradients and parameter gradients agree within bf16's tolerance, and the switch is rejected when
 misspelt."""
 
@@ -10,6 +10,7 @@ import pytest
 import torch
 from torch.utils._python_dispatch import TorchDispatchMode
 
+from ncsdf.compute import ComputePolicy
 from ncsdf.models.color import ColorNet
 from ncsdf.models.compensation import NormalCompensation
 from ncsdf.models.geometry import MLPGeometry
@@ -27,11 +28,7 @@ def relative(a: torch.Tensor, b: torch.Tensor) -> float:
 
 
 def fast_copy(module: torch.nn.Module) -> torch.nn.Module:
-    fast = copy.deepcopy(module)
-    for m in fast.modules():
-        if hasattr(m, "hidden_precision"):
-            m.hidden_precision = "bf16"
-    return fast
+    return ComputePolicy(hidden_precision="bf16").apply(copy.deepcopy(module))
 
 
 @pytest.mark.parametrize("name", TINY_GEOMETRIES)
@@ -76,10 +73,14 @@ def test_colour_and_compensation_bf16_match_fp32():
 
 
 def test_hidden_precision_is_checked():
+    from ncsdf.compute import resolve_precision
+
     with pytest.raises(ValueError, match="hidden_precision must be one of"):
-        MLP(3, 8, 2, 1, hidden_precision="fp16")
-    with pytest.raises(ValueError, match="hidden_precision must be one of"):
-        MLPGeometry(num_layers=2, hidden_dim=16, feature_dim=4, skip_layers=(), hidden_precision="half")
+        resolve_precision("fp16")
+    with pytest.raises(ValueError, match="must be 'fp32' or 'bf16'"):
+        ComputePolicy(hidden_precision="half")
+    with pytest.raises(ValueError, match="compute must be one of"):
+        ComputePolicy.build("fastest")
 
 
 def test_fp32_path_is_exactly_the_plain_sequential():
@@ -110,13 +111,14 @@ def test_bf16_row_counts_are_bucketed_without_changing_values_or_gradients(name,
     """Under bf16 the MLPs pad their rows to a multiple of ROW_BUCKET (oneDNN keeps a kernel per shape, so a
     new row count each step grew memory): the products see only the bucketed count, forward and backward, and the
     values, SDF gradients and parameter gradients equal those of the unpadded evaluation (ROW_BUCKET = 1)."""
-    from ncsdf.models import mlp as mlp_module
+    from ncsdf.kernels import mixed_mlp as mlp_module
 
     torch.manual_seed(0)
     if name == "compensation_mlp":
-        model = MLP(30, 64, 4, 3, hidden_precision="bf16")
+        model = MLP(30, 64, 4, 3)
     else:
-        model = MLPGeometry(num_layers=4, hidden_dim=64, feature_dim=16, skip_layers=(2,), hidden_precision="bf16")
+        model = MLPGeometry(num_layers=4, hidden_dim=64, feature_dim=16, skip_layers=(2,))
+    ComputePolicy(hidden_precision="bf16").apply(model)
     with torch.no_grad():
         for p in model.parameters():
             p.add_(0.05 * torch.randn_like(p))
@@ -153,17 +155,17 @@ def _outputs_and_parameter_gradients(model: torch.nn.Module, x: torch.Tensor):
 
 @pytest.mark.parametrize("name", ["mlp", "grid"])
 def test_bf16_feature_rows_and_the_fused_skip_join_match_fp32(name):
-    """`feature_precision=hidden` under bf16 (the feature rows as a bf16 product; with the fused Softplus the skip
+    """The policy's `mixed_features` under bf16 (the feature rows as a bf16 product; with the fused Softplus the skip
     join's 1/sqrt(2) in the layer's weight instead of a pass over the join) against the exact fp32 path, within bf16's
     tolerance; the features come out in bf16, the SDF and its gradient in fp32 and bit for bit as with fp32 feature rows
     (the SDF row does not read the feature rows)."""
-    build = lambda **options: tiny_geometry(name, **options)
     torch.manual_seed(0)
-    exact = build()
+    exact = tiny_geometry(name)
     with torch.no_grad():
         for p in exact.parameters():
             p.add_(0.05 * torch.randn_like(p))
-    fast = {precision: build(hidden_precision="bf16", softplus_impl="fused", feature_precision=precision)
+    fast = {precision: tiny_geometry(name, ComputePolicy(hidden_precision="bf16", fused_softplus=True,
+                                                         mixed_features=precision == "hidden"))
             for precision in ("fp32", "hidden")}
     for model in fast.values():
         model.load_state_dict(exact.state_dict())
@@ -178,16 +180,38 @@ def test_bf16_feature_rows_and_the_fused_skip_join_match_fp32(name):
     assert not torch.equal(f1.float(), f2)  # the feature rows really ran in bf16
 
 
-def test_feature_precision_is_checked_and_applies_to_the_separate_sdf_head_under_bf16():
-    with pytest.raises(ValueError, match="feature_precision must be one of"):
-        MLPGeometry(num_layers=2, hidden_dim=32, feature_dim=4, skip_layers=(), feature_precision="bf16")
+def test_mixed_features_apply_to_the_separate_rows_under_bf16():
     x = torch.rand(8, 3)
-    for precision, head, dtype in (("fp32", "separate", torch.float32),  # under fp32 hidden layers "hidden" is fp32
-                                   ("bf16", "joint", torch.float32),     # the joint head is one fp32 product
-                                   ("bf16", "separate", torch.bfloat16)):
-        model = MLPGeometry(num_layers=2, hidden_dim=32, feature_dim=4, skip_layers=(), hidden_precision=precision,
-                            sdf_head=head, feature_precision="hidden")
-        assert model(x)[1].dtype == dtype, (precision, head)
+    for precision, joint, dtype in (("fp32", False, torch.float32),  # under fp32 hidden layers the rows are fp32
+                                    ("bf16", True, torch.float32),   # the joint output is one fp32 product
+                                    ("bf16", False, torch.bfloat16)):
+        model = MLPGeometry(num_layers=2, hidden_dim=32, feature_dim=4, skip_layers=(), joint_output=joint)
+        ComputePolicy(hidden_precision=precision, mixed_features=True).apply(model)
+        assert model(x)[1].dtype == dtype, (precision, joint)
+
+
+def test_the_config_hands_one_policy_to_every_network():
+    """`compute=fast hidden_precision=bf16` reaches every MLP of the system (the hybrid's branch and decoder, the
+    colour net, f_n) and, where torch.compile builds kernels, replaces every Softplus; `compute=exact` none."""
+    from hydra.utils import instantiate
+    from torch import nn
+
+    from ncsdf.kernels.softplus import FusedSoftplus
+    from ncsdf.models.mlp import SDFMLP
+    from ncsdf.utils.hardware import kernel_compiler
+    from tests.conftest import compose_config
+
+    for overrides, mixed in ((["hidden_precision=bf16"], True), (["compute=exact", "hidden_precision=bf16"], True),
+                             (["compute=exact"], False)):
+        system = instantiate(compose_config(["nc=on", *overrides]).system)
+        networks = [m for m in system.modules() if isinstance(m, (MLP, SDFMLP))]
+        assert len(networks) >= 4, overrides
+        assert all(m.compute is system.compute for m in networks)
+        assert system.compute.mixed is mixed
+        fused = system.compute.fused_softplus
+        assert fused is (overrides == ["hidden_precision=bf16"] and kernel_compiler())
+        softplus = [m for m in system.modules() if isinstance(m, (nn.Softplus, FusedSoftplus))]
+        assert softplus and all(isinstance(m, FusedSoftplus if fused else nn.Softplus) for m in softplus)
 
 
 def test_colour_net_joins_its_inputs_in_its_input_layers_dtype():
@@ -198,7 +222,7 @@ def test_colour_net_joins_its_inputs_in_its_input_layers_dtype():
     n = 1500
     x, v = torch.rand(n, 3), torch.nn.functional.normalize(torch.randn(n, 3), dim=-1)
     normal, feature = torch.nn.functional.normalize(torch.randn(n, 3), dim=-1), torch.randn(n, 16)
-    color = ColorNet(feature_dim=16, hidden_dim=64, hidden_precision="bf16")
+    color = ComputePolicy(hidden_precision="bf16").apply(ColorNet(feature_dim=16, hidden_dim=64))
     assert color.mlp.input_dtype == torch.bfloat16
     grads = []
     for joined_by in ("net", "fp32 join"):

@@ -79,8 +79,10 @@ def test_split_sdf_gives_the_values_and_second_order_gradients_of_slicing(monkey
     from ncsdf.models import grid, hybrid, mlp
 
     torch.manual_seed(0)
-    models = [MLPGeometry(num_layers=3, hidden_dim=32, feature_dim=8, skip_layers=(), sdf_head="joint"),
-              grid.GridGeometry(min_resolution=4, max_resolution=16, feature_dim=8, hidden_dim=32, sdf_head="joint"),
+    joint_grid = grid.GridGeometry(min_resolution=4, max_resolution=16, feature_dim=8, hidden_dim=32)
+    joint_grid.decoder.joint_output = True
+    models = [MLPGeometry(num_layers=3, hidden_dim=32, feature_dim=8, skip_layers=(), joint_output=True),
+              joint_grid,
               hybrid.HybridGeometry(hidden_dim=32, smooth_dim=8, max_resolution=16, decoder_hidden_dim=16, feature_dim=8)]
     x = torch.rand(512, 3) * 1.6 - 0.8
     for model in models:
@@ -105,28 +107,34 @@ def _eikonal_and_feature_loss_outputs(model, x):
 
 
 def test_separate_sdf_head_gives_the_joint_heads_values_and_second_order_gradients():
-    """`sdf_head="separate"` (the SDF row and the feature rows as two products) against the joint output layer it
-    replaces: the same SDF, features, SDF gradient and parameter gradients of an eikonal loss to fp32 rounding, for
-    the MLP geometry (weight-normed, with a skip) and the grid geometry, in fp32 and under bf16 hidden layers (fp32
-    feature rows: `feature_precision` is tested in tests/test_mixed_precision.py); and
-    `sdf()` (up-sampling, mesh export), which skips the feature rows, gives forward's SDF."""
+    """The separate output rows (the SDF row and the feature rows as two products) against the joint output layer
+    (`joint_output=True`, one product): the same SDF, features, SDF gradient and parameter gradients of an eikonal
+    loss to fp32 rounding, for the MLP geometry (weight-normed, with a skip) and the grid geometry, in fp32 and under
+    bf16 hidden layers (fp32 feature rows: the policy's `mixed_features` is tested in tests/test_mixed_precision.py);
+    and `sdf()` (up-sampling, mesh export), which skips the feature rows, gives forward's SDF."""
+    from ncsdf.compute import ComputePolicy
     from ncsdf.models.grid import GridGeometry
+
+    def joined(model, joint: bool, precision: str):
+        sdf_mlp = model.mlp if isinstance(model, MLPGeometry) else model.decoder
+        sdf_mlp.joint_output = joint
+        return ComputePolicy(hidden_precision=precision).apply(model)
 
     x = torch.rand(700, 3) * 1.6 - 0.8  # not a multiple of the bf16 row bucket
     builds = [
-        lambda head, precision: MLPGeometry(num_layers=4, hidden_dim=48, feature_dim=16, skip_layers=(2,),
-                                            hidden_precision=precision, sdf_head=head, feature_precision="fp32"),
-        lambda head, precision: GridGeometry(min_resolution=4, max_resolution=16, feature_dim=16, hidden_dim=32,
-                                             hidden_precision=precision, sdf_head=head, feature_precision="fp32"),
+        lambda joint, precision: joined(MLPGeometry(num_layers=4, hidden_dim=48, feature_dim=16, skip_layers=(2,)),
+                                        joint, precision),
+        lambda joint, precision: joined(GridGeometry(min_resolution=4, max_resolution=16, feature_dim=16, hidden_dim=32),
+                                        joint, precision),
     ]
     for build in builds:
         for precision, tol in (("fp32", 1e-5), ("bf16", 1e-5)):
             torch.manual_seed(0)
-            joint = build("joint", precision)
+            joint = build(True, precision)
             with torch.no_grad():
                 for p in joint.parameters():
                     p.add_(0.05 * torch.randn_like(p))
-            separate = build("separate", precision)
+            separate = build(False, precision)
             separate.load_state_dict(joint.state_dict())
             a = _eikonal_and_feature_loss_outputs(joint, x)
             b = _eikonal_and_feature_loss_outputs(separate, x)
@@ -141,10 +149,11 @@ def test_separate_sdf_head_gives_the_joint_heads_values_and_second_order_gradien
                 assert torch.allclose(joint.sdf(x), separate.sdf(x), rtol=0, atol=1e-6 * a[0].abs().max()), name
 
 
-def test_sdf_head_rejects_unknown_names_and_the_hybrids_branch_keeps_the_joint_head():
+def test_the_hybrids_branch_keeps_the_joint_output_and_the_other_geometries_separate_rows():
+    from ncsdf.models.grid import GridGeometry
     from ncsdf.models.hybrid import HybridGeometry
 
-    with pytest.raises(ValueError, match="sdf_head must be one of"):
-        MLPGeometry(num_layers=2, hidden_dim=32, feature_dim=4, skip_layers=(), sdf_head="split")
     hybrid = HybridGeometry(hidden_dim=32, smooth_dim=8, max_resolution=16, decoder_hidden_dim=16, feature_dim=8)
-    assert hybrid.smooth.mlp.sdf_head == "joint"  # the decoder reads F_smooth: the SDF gradient needs every row
+    assert hybrid.smooth.mlp.joint_output  # the decoder reads F_smooth: the SDF gradient needs every row
+    assert not MLPGeometry(num_layers=2, hidden_dim=32, feature_dim=4, skip_layers=()).mlp.joint_output
+    assert not GridGeometry(min_resolution=4, max_resolution=8, feature_dim=4, hidden_dim=16).decoder.joint_output

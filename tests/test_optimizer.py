@@ -1,4 +1,4 @@
-"""system.fused_adam=true (torch's fused Adam kernel, the default) against the per-parameter Adam (false).
+"""The fused Adam (torch's one-kernel update, compute=fast) against the per-parameter Adam (compute=exact).
 
 Both optimizers are fed the same gradients, step after step, from one training run on the tiny room (the
 per-parameter Adam steps the trained system, the fused one a copy of its weights): the fused update must equal the
@@ -9,6 +9,7 @@ by rounding that training amplifies (grid rows with gradients near Adam's eps)."
 from __future__ import annotations
 
 import copy
+import dataclasses
 
 import torch
 from hydra.utils import instantiate
@@ -21,7 +22,7 @@ STEPS = 6
 def shadow_training(overrides: list[str], stage: int | None = None):
     """Train STEPS steps with the per-parameter Adam while a fused Adam steps a copy on the same gradients.
     Returns the system, the copy and the system's weights before training (by parameter name)."""
-    cfg = compose_config(["dataset=analytic/tiny", "size=tiny", "schedule=smoke", "system.fused_adam=false"] + overrides)
+    cfg = compose_config(["dataset=analytic/tiny", "size=tiny", "schedule=smoke", "compute=exact"] + overrides)
     dm = instantiate(cfg.dataset)
     dm.setup("fit")
     torch.manual_seed(0)
@@ -29,7 +30,8 @@ def shadow_training(overrides: list[str], stage: int | None = None):
     if stage is not None:
         system.set_stage(stage)
     shadow = copy.deepcopy(system)
-    shadow.hparams.fused_adam = True
+    assert not system.compute.fused_adam  # compute=exact: the per-parameter loop
+    shadow.compute = dataclasses.replace(system.compute, fused_adam=True)
     plain_opt, fused_opt = system.optimizer(), shadow.optimizer()
     assert plain_opt.defaults["fused"] is None and fused_opt.defaults["fused"] is True
     start = {name: p.detach().clone() for name, p in system.named_parameters()}

@@ -8,7 +8,8 @@ import pytest
 import torch
 from torch import nn
 
-from ncsdf.models.softplus import FusedSoftplus, softplus_factory
+from ncsdf.compute import ComputePolicy
+from ncsdf.kernels.softplus import FusedSoftplus
 from tests.conftest import TINY_GEOMETRIES, perturbed_pair, tiny_geometry
 
 BETA = 100.0
@@ -48,8 +49,9 @@ def eikonal_step(model: nn.Module, x: torch.Tensor):
 
 @pytest.mark.parametrize("name", TINY_GEOMETRIES)
 def test_geometry_with_fused_softplus_matches_native(name):
-    native, fused = perturbed_pair(lambda impl: tiny_geometry(name, softplus_impl=impl), "native", "fused")
-    # the config switch builds FusedSoftplus everywhere nn.Softplus was
+    native, fused = perturbed_pair(lambda impl: tiny_geometry(name, ComputePolicy(fused_softplus=impl == "fused")),
+                                   "native", "fused")
+    # the policy puts FusedSoftplus everywhere nn.Softplus was
     assert not any(isinstance(m, nn.Softplus) for m in fused.modules())
     assert any(isinstance(m, FusedSoftplus) for m in fused.modules())
     x = torch.rand(2048, 3) * 1.6 - 0.8
@@ -63,8 +65,9 @@ def test_geometry_with_fused_softplus_matches_native(name):
 @pytest.mark.parametrize("name", TINY_GEOMETRIES)
 def test_fused_under_bf16_autocast_matches_native_under_bf16(name):
     """Under bf16, in the SDF MLPs and in the plain MLPs of the grid and hybrid decoders."""
-    native, fused = perturbed_pair(lambda impl: tiny_geometry(name, hidden_precision="bf16", softplus_impl=impl),
-                                   "native", "fused")
+    native, fused = perturbed_pair(
+        lambda impl: tiny_geometry(name, ComputePolicy(hidden_precision="bf16", fused_softplus=impl == "fused")),
+        "native", "fused")
     x = torch.rand(2048, 3) * 1.6 - 0.8
     s0, g0, p0 = eikonal_step(native, x)
     s1, g1, p1 = eikonal_step(fused, x)
@@ -82,13 +85,8 @@ def test_without_gradients_it_is_the_native_softplus():
     assert torch.equal(FusedSoftplus(BETA)(z.detach()), nn.Softplus(beta=BETA)(z.detach()))
 
 
-def test_unknown_softplus_is_rejected():
-    with pytest.raises(ValueError, match="softplus must be one of"):
-        softplus_factory(BETA, "fast")
-
-
 def test_a_failed_compile_is_one_clear_error(monkeypatch):
-    from ncsdf.models import softplus
+    from ncsdf.kernels import softplus
 
     def broken_compile(fn, dynamic, options):
         def run(*args):
@@ -98,7 +96,7 @@ def test_a_failed_compile_is_one_clear_error(monkeypatch):
     monkeypatch.setattr(softplus.torch, "compile", broken_compile)
     act = FusedSoftplus(BETA)
     act.kernels = softplus.kernel_set(compiled=True)  # fresh, so the patched compiler builds its kernels
-    with pytest.raises(RuntimeError, match=r"could not build its 'act' kernel \(OSError: cc1plus: not found\).*softplus=native"):
+    with pytest.raises(RuntimeError, match=r"could not build its 'act' kernel \(OSError: cc1plus: not found\).*compute=exact"):
         act(torch.randn(8, requires_grad=True))
 
 

@@ -22,10 +22,9 @@ class MeshExport(L.Callback):
     with a JSON sidecar: step, training seconds, resolution), and hands the final mesh to `evaluate`
     (the `eval` config group; null skips evaluation)."""
 
-    def __init__(self, resolution: int = 160, every_n_steps: int = 0, chunk: int = 65536, sparse: bool = True,
+    def __init__(self, resolution: int = 160, every_n_steps: int = 0, chunk: int = 65536,
                  evaluate: Evaluate | None = None) -> None:
         self.resolution = resolution
-        self.sparse = sparse
         self.every_n_steps = every_n_steps
         self.chunk = chunk
         self.evaluate = evaluate
@@ -50,8 +49,7 @@ class MeshExport(L.Callback):
         was_training = pl_module.training
         pl_module.eval()
         try:
-            mesh = extract_mesh(pl_module.geometry.sdf, self.resolution, chunk=self.chunk, device=pl_module.device,
-                                sparse=self.sparse)
+            mesh = extract_mesh(pl_module.geometry.sdf, self.resolution, chunk=self.chunk, device=pl_module.device)
         finally:
             pl_module.train(was_training)
         info = {"step": trainer.global_step, "train_seconds": round(train_seconds, 2), "resolution": self.resolution}
@@ -81,4 +79,4 @@ class MeshExport(L.Callback):
             mesh = self.export(trainer, pl_module, final)
         if self.evaluate is not None:
             self.evaluate(mesh, trainer.datamodule.scene, run_dir, final, str(pl_module.device),
-                          trainer.loggers, trainer.global_step)
+                          trainer.loggers, trainer.global_step, metrics_path=run_dir / rd.METRICS)

@@ -169,14 +169,10 @@ def extract_mesh(
     chunk: int = 65536,
     device: torch.device | str = "cpu",
     progress: bool = True,
-    sparse: bool = False,
 ) -> trimesh.Trimesh:
     """Zero level set of the SDF in the normalized frame; triangles face free space (SDF > 0).
 
-    `sparse` evaluates the SDF only near the surface (`sparse_sdf_grid`): the same mesh, much faster
-    at high resolution."""
-    if sparse:
-        grid, _ = sparse_sdf_grid(sdf_fn, resolution, bound, chunk, device, progress)
-    else:
-        grid = evaluate_sdf_grid(sdf_fn, resolution, bound, chunk, device, progress)
+    The SDF is evaluated only near the surface (`sparse_sdf_grid`): the mesh of the dense grid
+    (`evaluate_sdf_grid`, tests/test_mesh.py), 2.5x (160^3) to 11x (512^3) faster."""
+    grid, _ = sparse_sdf_grid(sdf_fn, resolution, bound, chunk, device, progress)
     return marching_cubes_mesh(grid, bound)

@@ -12,12 +12,10 @@ from ncsdf.models.mlp import MLP
 class ColorNet(nn.Module):
     """View-dependent radiance: concat(x, enc(v), n_sdf, F_g) -> 4 hidden layers -> sigmoid rgb."""
 
-    def __init__(self, feature_dim: int, hidden_dim: int = 256, num_layers: int = 4, view_frequencies: int = 4,
-                 hidden_precision: str = "fp32", linear_kernel: str = "native") -> None:
+    def __init__(self, feature_dim: int, hidden_dim: int = 256, num_layers: int = 4, view_frequencies: int = 4) -> None:
         super().__init__()
         self.view_encoding = FrequencyEncoding(3, view_frequencies)
-        self.mlp = MLP(3 + self.view_encoding.out_dim + 3 + feature_dim, hidden_dim, num_layers, 3,
-                       hidden_precision=hidden_precision, exact_input=False, linear_kernel=linear_kernel)
+        self.mlp = MLP(3 + self.view_encoding.out_dim + 3 + feature_dim, hidden_dim, num_layers, 3, exact_input=False)
 
     def forward(self, x: torch.Tensor, view_dirs: torch.Tensor, normals: torch.Tensor, features: torch.Tensor) -> torch.Tensor:
         parts = (x, self.view_encoding(view_dirs), normals, features)

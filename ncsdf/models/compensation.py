@@ -64,8 +64,6 @@ class NormalCompensation(nn.Module):
         max_angle_deg: float = 45.0,
         detach_inputs: bool = True,
         inputs: Sequence[str] = INPUTS,
-        hidden_precision: str = "fp32",
-        linear_kernel: str = "native",
     ) -> None:
         super().__init__()
         unknown = set(inputs) - set(self.INPUTS)
@@ -75,8 +73,7 @@ class NormalCompensation(nn.Module):
         self.position_encoding = FrequencyEncoding(3, position_frequencies)
         self.view_encoding = FrequencyEncoding(3, view_frequencies)
         widths = {"position": self.position_encoding.out_dim, "view": self.view_encoding.out_dim, "normal": 3, "feature": feature_dim}
-        self.mlp = MLP(sum(widths[name] for name in self.inputs), hidden_dim, num_layers, 3, hidden_precision=hidden_precision,
-                       linear_kernel=linear_kernel)
+        self.mlp = MLP(sum(widths[name] for name in self.inputs), hidden_dim, num_layers, 3)
         nn.init.zeros_(self.mlp[-1].weight)
         nn.init.zeros_(self.mlp[-1].bias)
         self.max_angle = float(torch.deg2rad(torch.tensor(max_angle_deg)))

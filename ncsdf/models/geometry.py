@@ -54,11 +54,7 @@ class MLPGeometry(Geometry):
         inside_out: bool = True,
         weight_norm: bool = True,
         softplus_beta: float = 100.0,
-        hidden_precision: str = "fp32",
-        softplus_impl: str = "native",
-        sdf_head: str = "separate",
-        feature_precision: str = "hidden",
-        linear_kernel: str = "native",
+        joint_output: bool = False,
     ) -> None:
         super().__init__()
         self.feature_dim = feature_dim
@@ -74,11 +70,7 @@ class MLPGeometry(Geometry):
             inside_out=inside_out,
             weight_norm=weight_norm,
             softplus_beta=softplus_beta,
-            hidden_precision=hidden_precision,
-            softplus_impl=softplus_impl,
-            sdf_head=sdf_head,
-            feature_precision=feature_precision,
-            linear_kernel=linear_kernel,
+            joint_output=joint_output,
         )
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

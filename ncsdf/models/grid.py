@@ -65,20 +65,13 @@ class GridGeometry(Geometry):
         fd_anneal_fraction: float = 1.0,
         grid_lr_factor: float = 10.0,
         bound: float = 1.0,
-        hidden_precision: str = "fp32",
-        softplus_impl: str = "native",
-        grid_interpolation: str = "autograd",
-        sdf_head: str = "separate",
-        feature_precision: str = "hidden",
-        linear_kernel: str = "native",
     ) -> None:
         super().__init__()
         if gradient not in ("analytic", "numerical"):
             raise ValueError(f"gradient must be 'analytic' or 'numerical', got {gradient!r}")
         self.feature_dim = feature_dim
         self.grid_lr_factor = grid_lr_factor
-        self.encoding = MultiResGrid(num_levels, features_per_level, min_resolution, max_resolution, log2_hashmap_size, bound,
-                                     interpolation=grid_interpolation)
+        self.encoding = MultiResGrid(num_levels, features_per_level, min_resolution, max_resolution, log2_hashmap_size, bound)
         self.decoder = SDFMLP(
             in_dim=3 + self.encoding.out_dim,
             out_dim=1 + feature_dim,
@@ -90,11 +83,6 @@ class GridGeometry(Geometry):
             inside_out=inside_out,
             weight_norm=weight_norm,
             softplus_beta=softplus_beta,
-            hidden_precision=hidden_precision,
-            softplus_impl=softplus_impl,
-            sdf_head=sdf_head,
-            feature_precision=feature_precision,
-            linear_kernel=linear_kernel,
         )
         cells = self.encoding.cell_sizes()
         self.finite_difference = (

@@ -8,9 +8,8 @@ Storage per level, instant-NGP style: a level whose (res+1)^3 corners fit in `2*
 rows is stored densely (one row per corner, no collisions); a finer level is hashed into that many
 rows. A large `log2_hashmap_size` therefore gives pure dense grids.
 
-`interpolation`: "autograd" differentiates the plain expression (its weighted corner sum's outer products as
-broadcast multiplies, ncsdf/models/corner_sum.py: bitwise the same); "fused" (ncsdf/models/grid_interpolation.py)
-computes the same values and derivatives with its own fused kernels, and the corner rows in one compiled loop.
+Autograd differentiates the plain expression; the weighted corner sum's outer products run as broadcast
+multiplies (ncsdf/kernels/corner_sum.py: bitwise the same as `torch.bmm`).
 """
 
 from __future__ import annotations
@@ -20,17 +19,11 @@ import math
 import torch
 from torch import nn
 
-from ncsdf.models.corner_sum import corner_sum
-from ncsdf.models.grid_interpolation import (
-    CORNER_OFFSETS,
-    FALLBACK,
-    SWITCH,
-    check_grid_interpolation,
-    interpolate,
-)
-from ncsdf.utils.kernels import KernelSet
+from ncsdf.kernels.corner_sum import corner_sum
 
 _PRIMES = (1, 2654435761, 805459861)  # instant-NGP spatial hash primes (first one 1: coherent x)
+# The cell's 8 corners as (x, y, z) offsets, x-major: the order of the table rows and weights.
+CORNER_OFFSETS = [(i, j, k) for i in (0, 1) for j in (0, 1) for k in (0, 1)]
 _CORNERS = torch.tensor(CORNER_OFFSETS, dtype=torch.long)
 
 
@@ -38,7 +31,7 @@ def corner_weights(wa: torch.Tensor) -> torch.Tensor:
     """Per-axis factors (..., 3, 2) -> their products for the cell's 8 corners (..., 8), `_CORNERS` order.
 
     With wa = [1 - frac, frac] these are the trilinear weights; with one axis replaced by [-1, 1], their
-    derivative along that axis (as `benchmarks/forward_gradient.py` uses them)."""
+    derivative along that axis."""
     return (wa[..., 0, :, None, None] * wa[..., 1, None, :, None] * wa[..., 2, None, None, :]).reshape(*wa.shape[:-2], 8)
 
 
@@ -54,7 +47,7 @@ def corner_rows(base: torch.Tensor, stride: torch.Tensor, corner_offset: torch.T
                 primes: torch.Tensor, mask: torch.Tensor, hashed: torch.Tensor, offset: torch.Tensor,
                 any_hashed: bool) -> torch.Tensor:
     """Lower cell corners (N, L, 3) -> table rows of the cell's 8 corners (N, L, 8): `MultiResGrid.corner_index`
-    with the grid's buffers as arguments, so that the fused path can compile it into one loop."""
+    with the grid's buffers as arguments."""
     dense = (base * stride).sum(-1)[..., None] + corner_offset  # (N, L, 8)
     if any_hashed:
         h = (base[..., None] + corner_steps) * primes[:, None]  # (N, L, 3, 2)
@@ -62,9 +55,6 @@ def corner_rows(base: torch.Tensor, stride: torch.Tensor, corner_offset: torch.T
         h = h.reshape(*base.shape[:-1], 8) & mask[:, None]
         dense = torch.where(hashed[:, None], h, dense)
     return dense + offset[:, None]
-
-
-_CORNER_ROWS = KernelSet({"corner_rows": corner_rows}, compiled=True, switch=SWITCH, fallback=FALLBACK)
 
 
 class MultiResGrid(nn.Module):
@@ -79,10 +69,8 @@ class MultiResGrid(nn.Module):
         log2_hashmap_size: int = 19,
         bound: float = 1.0,
         init_std: float = 1e-4,
-        interpolation: str = "autograd",
     ) -> None:
         super().__init__()
-        self.interpolation = check_grid_interpolation(interpolation)
         self.num_levels = num_levels
         self.features_per_level = features_per_level
         self.bound = bound
@@ -120,9 +108,8 @@ class MultiResGrid(nn.Module):
         return [2.0 * self.bound / r for r in self.resolutions]
 
     def corner_index(self, base: torch.Tensor) -> torch.Tensor:
-        """Lower cell corners (N, L, 3) -> table rows of the cell's 8 corners (N, L, 8) (compiled when fused)."""
-        index = _CORNER_ROWS["corner_rows"] if self.interpolation == "fused" else corner_rows
-        return index(base, self._stride, self._corner_offset, self._corners_t, self._primes, self._mask,
+        """Lower cell corners (N, L, 3) -> table rows of the cell's 8 corners (N, L, 8)."""
+        return corner_rows(base, self._stride, self._corner_offset, self._corners_t, self._primes, self._mask,
                      self._hashed, self._offset, self._any_hashed)
 
     def cell_positions(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -146,10 +133,6 @@ class MultiResGrid(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         shape = x.shape[:-1]
-        if self.interpolation == "fused":
-            frac, rows = self.cell_positions(x.reshape(-1, 3))
-            feat = interpolate(self.table, frac.reshape(-1, 3), rows.reshape(-1, 8))
-            return feat.reshape(*shape, self.out_dim)
         wa, rows = self.cells(x.reshape(-1, 3))
         w = corner_weights(wa)  # (N, L, 8)
         feat = corner_sum(w.reshape(-1, 1, 8), self.corner_values(rows))  # bmm: beats mul+sum on CPU

@@ -13,8 +13,7 @@ import torch
 
 from ncsdf.models.geometry import Geometry, MLPGeometry
 from ncsdf.models.grid_encoding import MultiResGrid
-from ncsdf.models.mlp import MLP, check_precision, split_sdf
-from ncsdf.models.softplus import softplus_factory
+from ncsdf.models.mlp import MLP, split_sdf
 
 
 class HybridGeometry(Geometry):
@@ -40,10 +39,6 @@ class HybridGeometry(Geometry):
         feature_dim: int = 64,
         grid_lr_factor: float = 10.0,
         bound: float = 1.0,
-        hidden_precision: str = "fp32",
-        softplus_impl: str = "native",
-        grid_interpolation: str = "autograd",
-        linear_kernel: str = "native",
     ) -> None:
         super().__init__()
         self.feature_dim = feature_dim
@@ -58,17 +53,12 @@ class HybridGeometry(Geometry):
             inside_out=inside_out,
             weight_norm=weight_norm,
             softplus_beta=softplus_beta,
-            hidden_precision=hidden_precision,
-            softplus_impl=softplus_impl,
-            sdf_head="joint",  # the SDF gradient runs through F_smooth too (the decoder reads it): no row to skip
-            linear_kernel=linear_kernel,
+            joint_output=True,  # the SDF gradient runs through F_smooth too (the decoder reads it): no row to skip
         )
-        self.grid = MultiResGrid(num_levels, features_per_level, min_resolution, max_resolution, log2_hashmap_size, bound,
-                                  interpolation=grid_interpolation)
+        self.grid = MultiResGrid(num_levels, features_per_level, min_resolution, max_resolution, log2_hashmap_size, bound)
         # Softplus: smooth second derivatives for the eikonal loss.
         self.decoder = MLP(1 + smooth_dim + self.grid.out_dim, decoder_hidden_dim, decoder_layers, 1 + feature_dim,
-                           activation=softplus_factory(softplus_beta, softplus_impl, check_precision(hidden_precision)),
-                           hidden_precision=hidden_precision, linear_kernel=linear_kernel)
+                           activation=lambda: torch.nn.Softplus(beta=softplus_beta))
         with torch.no_grad():
             last = self.decoder[-1]
             last.weight[0].zero_()

@@ -37,7 +37,7 @@ class NCSDFSystem(NeuSSystem):
         super().__init__(**kwargs)
         if texture_gate is not None and texture_gate <= 0:
             raise ValueError(f"texture_gate must be positive or null, got {texture_gate}")
-        self.compensation = compensation
+        self.compensation = self.compute.apply(compensation)
         self.stage2_start = stage2_start
         self.texture_gate = texture_gate
         self.compensation_lr = compensation_lr

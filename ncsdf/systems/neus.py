@@ -17,6 +17,7 @@ import lightning as L
 import torch
 from torch import nn
 
+from ncsdf.compute import EXACT, ComputePolicy
 from ncsdf.render.rays import near_far_from_box, world_to_camera
 from ncsdf.run_dir import VALIDATION
 from ncsdf.render.volume import SamplingConfig, render_rays
@@ -82,8 +83,7 @@ class NeuSSystem(L.LightningModule):
         min_near: float = 0.0,
         val_chunk: int = 4096,
         max_nonfinite: int = 20,
-        fused_adam: bool = False,
-        backward_to_parameters: bool = True,
+        compute: ComputePolicy = EXACT,
     ) -> None:
         super().__init__()
         if color_reduction not in COLOR_REDUCTIONS:
@@ -91,7 +91,7 @@ class NeuSSystem(L.LightningModule):
         if normal_error not in NORMAL_ERRORS:
             raise ValueError(f"system.normal_error must be one of {tuple(NORMAL_ERRORS)}, got {normal_error!r}")
         self.save_hyperparameters(ignore=["geometry", "color", "density", "compensation", "prior_filter",
-                                          "upsampling_cache"])
+                                          "upsampling_cache", "compute"])
         self.geometry = geometry
         self.color = color
         self.density = density
@@ -103,6 +103,8 @@ class NeuSSystem(L.LightningModule):
         self.sampling = SamplingConfig(n_samples=n_samples, n_importance=n_importance, up_sample_steps=up_sample_steps,
                                        up_sample_probes=up_sample_probes)
         self._nonfinite_in_row = 0
+        self.compute = compute  # how the numbers are computed (ncsdf/compute.py)
+        compute.apply(self)
 
     # ---- rendering -------------------------------------------------------------------------
     def cos_anneal_ratio(self) -> float:
@@ -289,19 +291,15 @@ class NeuSSystem(L.LightningModule):
         return groups
 
     def optimizer(self) -> torch.optim.Adam:
-        """Adam over `parameter_groups`; `fused_adam`: torch's one-kernel update (CPU and CUDA), the same
-        arithmetic as the default per-parameter loop up to float rounding, 2.5-3x faster per step here."""
-        return torch.optim.Adam(self.parameter_groups(), lr=self.hparams.lr, fused=self.hparams.fused_adam or None)
+        """Adam over `parameter_groups` (fused or the per-parameter loop, as the compute policy says)."""
+        return self.compute.adam(self.parameter_groups(), lr=self.hparams.lr)
 
     def backward(self, loss: torch.Tensor, *args, **kwargs) -> None:
-        """Backpropagate `loss` into the trainable parameters. `backward_to_parameters` passes them as the
-        backward's inputs, so autograd prunes the paths that lead only to the sample points (a leaf of the SDF
-        gradient's graph: the trilinear weights' and encodings' derivatives w.r.t. x); the parameter
-        gradients are bit-identical to a plain `loss.backward()` (tests/test_backward.py), ~10% faster per step."""
-        if self.hparams.backward_to_parameters:
-            loss.backward(*args, inputs=[p for p in self.parameters() if p.requires_grad], **kwargs)
-        else:
-            loss.backward(*args, **kwargs)
+        """Backpropagate `loss` into the trainable parameters, passed as the backward's inputs, so autograd prunes
+        the paths that lead only to the sample points (a leaf of the SDF gradient's graph: the trilinear weights'
+        and encodings' derivatives w.r.t. x); the parameter gradients are bit-identical to a plain
+        `loss.backward()` (tests/test_backward.py)."""
+        loss.backward(*args, inputs=[p for p in self.parameters() if p.requires_grad], **kwargs)
 
     def configure_optimizers(self):
         optimizer = self.optimizer()

@@ -1,4 +1,4 @@
-"""What this machine computes fast: the checks behind `hidden_precision: auto` and `softplus: auto`.
+"""What this machine computes fast: the checks behind `hidden_precision: auto` and the fused Softplus (ncsdf/compute.py).
 
 `device_type` None means where training runs by default: the GPU when one is visible (Lightning's
 `accelerator: auto`), else the CPU.

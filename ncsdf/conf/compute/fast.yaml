@@ -1,3 +1,6 @@
-# @package _global_
-# The fast paths as conf/config.yaml sets them (hidden_precision, softplus: auto; fused Adam; the up-sampling from
-# the cached SDF). compute=exact returns to the plain computation in one override.
+# How the numbers are computed (ncsdf/compute.py): every faster path. Fused Adam; with bf16 hidden layers
+# (hidden_precision=bf16, or auto on a GPU with native bf16) also the fused Softplus where torch.compile builds
+# kernels and bf16 feature rows. The up-sampling reads the cached SDF (the upsampling group's default).
+_target_: ncsdf.compute.ComputePolicy.build
+mode: fast
+hidden_precision: ${hidden_precision}

@@ -15,9 +15,3 @@ weight_norm: false
 gradient: analytic         # analytic (double backward) | numerical (Neuralangelo FD); analytic measured faster
 fd_anneal_fraction: 1.0   # numerical only: FD step from coarsest to finest cell size over this fraction of the run
 grid_lr_factor: 10.0       # grid lr = 10 x base lr; our choice (MonoSDF-grid uses 20x)
-hidden_precision: ${hidden_precision}
-softplus_impl: ${softplus}
-linear_kernel: ${linear_kernel}
-grid_interpolation: ${grid_interpolation}
-sdf_head: ${sdf_head}
-feature_precision: ${feature_precision}

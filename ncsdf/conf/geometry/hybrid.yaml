@@ -17,7 +17,3 @@ decoder_hidden_dim: 64     # our choice
 decoder_layers: 4          # paper 4.1: the geometry decoder has 4 hidden layers
 feature_dim: 64            # F_g width; our choice
 grid_lr_factor: 10.0       # grid lr = 10 x base lr; our choice
-hidden_precision: ${hidden_precision}
-softplus_impl: ${softplus}
-linear_kernel: ${linear_kernel}
-grid_interpolation: ${grid_interpolation}

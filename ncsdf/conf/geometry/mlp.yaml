@@ -9,8 +9,3 @@ radius: 0.6          # inside-out sphere init: SDF = radius - |x| (positive arou
 inside_out: true
 weight_norm: true
 softplus_beta: 100.0
-hidden_precision: ${hidden_precision}
-softplus_impl: ${softplus}
-linear_kernel: ${linear_kernel}
-sdf_head: ${sdf_head}
-feature_precision: ${feature_precision}

@@ -12,8 +12,6 @@ system:
     view_frequencies: 4
     max_angle_deg: 45.0    # tanh-bounded angles; our choice
     inputs: [position, view, normal, feature]   # paper eq. 5: f_n(x, v, n_sdf, F_g)
-    hidden_precision: ${hidden_precision}
-    linear_kernel: ${linear_kernel}
     detach_inputs: true    # f_n's gradients do not reach the geometry except through the rotated normal; our choice
   compensation_lr: ${schedule.lr}
   texture_gate: 0.2        # compensate only on textured pixels (needs sampler=ips); our addition, null = the paper

@@ -1,6 +1,6 @@
 # @package _global_
 # Quick CPU schedule: `python launch.py` on the synthetic room on 2 CPU cores, about half the time of the earlier
-# 1200-step schedule (schedule=quick_1200) for the same F-score (docs/results.md, "A faster default run").
+# 1200-step schedule for the same F-score (docs/results.md).
 schedule:
   stage2_start: 250      # 25% of the run in stage 1 (paper: ~20k of 80k-100k steps)
   max_steps: 1000       # 1200 scored within noise of it (docs/results.md, "A faster default run")

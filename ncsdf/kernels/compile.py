@@ -1,6 +1,6 @@
 """Kernels compiled by torch.compile on first use, with one clear error where the compiler is missing.
 
-The fused paths (`softplus: fused`, `grid_interpolation: fused`) run a few pure functions as compiled kernels
+The fused Softplus (ncsdf/kernels/softplus.py) runs a few pure functions as compiled kernels
 (one fused loop each) inside autograd Functions that hold their derivatives. A `KernelSet` holds such
 functions, eager or compiled; eager runs the same formulas, the reference in the kernels' tests.
 """

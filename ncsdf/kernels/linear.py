@@ -5,7 +5,7 @@ whole (N, out) output and then lets oneDNN add the product to it: one more write
 product needs. oneDNN's linear primitive (`torch.ops.mkldnn._linear_pointwise`, which Inductor's CPU fusions call)
 takes b as its bias: the same fp32 accumulator plus b, rounded once to bf16, so the same bits
 (tests/test_linear.py), in 0.87x the time for a 65536 x 256 by 256 x 256 layer's forward on a Zen 4 CPU
-(docs/results.md, "The bias inside oneDNN's product").
+(docs/performance.md).
 
 The backward is addmm's own (torch's derivatives.yaml: `grad.mm(W)` for x, `grad.t().mm(x)` for W, the sum of grad
 over the rows for b), written out and differentiable, so the eikonal loss's double backward runs through it and the
@@ -13,24 +13,14 @@ whole step computes the bits the plain path computes. Like autograd's node for a
 bias's gradients where the running backward does not go on to them (the SDF gradient's first backward asks only
 for the input's): `torch._C._will_engine_execute_node` on their casts' nodes.
 
-Choose with the top-level `linear_kernel: onednn | native` (conf/config.yaml); `native` is `F.linear` under
-autocast. Only bf16 products on CPU tensors take oneDNN's path; on CUDA `linear` adds the bias in cuBLAS's kernel.
+It is the only path of the bf16 hidden layers (the same bits as `F.linear` under autocast, which the tests compare
+it with). Only bf16 products on CPU tensors take oneDNN's path; on CUDA `linear` adds the bias in cuBLAS's kernel.
 """
 
 from __future__ import annotations
 
 import torch
 from torch import nn
-
-LINEAR_KERNELS = ("onednn", "native")
-
-
-def check_linear_kernel(kernel: str) -> str:
-    """`kernel` if it is one of LINEAR_KERNELS, else one error naming the option."""
-    if kernel not in LINEAR_KERNELS:
-        raise ValueError(f"linear_kernel must be one of {LINEAR_KERNELS}, got {kernel!r}")
-    return kernel
-
 
 def _onednn_bf16_available() -> bool:
     """Whether this torch has oneDNN's linear op and runs bf16 products on this CPU with oneDNN (AVX-512 or AMX:
@@ -43,10 +33,10 @@ ONEDNN_BF16 = _onednn_bf16_available()
 MIN_ONEDNN_SIZE = 16 * 16 * 16  # torch's CPU addmm gives oneDNN the bf16 products with rows x in x out above this
 
 
-def takes_onednn_path(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None, kernel: str) -> bool:
+def takes_onednn_path(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None) -> bool:
     """Whether `hidden_linear` runs this product as `_OneDNNLinear`: the bits torch's addmm would compute with oneDNN
     (CPU tensors, oneDNN enabled, 2-D x, a bias, a product of the size torch gives oneDNN)."""
-    return (kernel == "onednn" and ONEDNN_BF16 and torch.backends.mkldnn.enabled and x.device.type == "cpu"
+    return (ONEDNN_BF16 and torch.backends.mkldnn.enabled and x.device.type == "cpu"
             and x.dim() == 2 and bias is not None and x.shape[0] * x.shape[1] * weight.shape[0] > MIN_ONEDNN_SIZE)
 
 
@@ -83,12 +73,11 @@ class _OneDNNLinear(torch.autograd.Function):
         return grad_x, grad_weight, grad_bias, None
 
 
-def hidden_linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None, kernel: str,
-                  relu: bool = False) -> torch.Tensor:
+def hidden_linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None, relu: bool = False) -> torch.Tensor:
     """A hidden layer's product x W^T + b in bf16 (x 2-D), as `F.linear` under bf16 autocast computes it, and with
-    `relu` the ReLU of it: with `kernel="onednn"` on CPU the bias (and the ReLU) inside oneDNN's product (the same
-    bits: ReLU commutes with the rounding to bf16), else `F.linear` (and `relu`) itself."""
-    if takes_onednn_path(x, weight, bias, kernel):
+    `relu` the ReLU of it: on a CPU with oneDNN the bias (and the ReLU) inside oneDNN's product (the same bits: ReLU
+    commutes with the rounding to bf16), else `F.linear` (and `relu`) itself."""
+    if takes_onednn_path(x, weight, bias):
         # autocast's casts (a no-op for a bf16 x); a cast fp32 parameter has the cast's node
         x, weight, bias = (_with_node(t.to(torch.bfloat16)) for t in (x, weight, bias))
         return _OneDNNLinear.apply(x, weight, bias, relu)

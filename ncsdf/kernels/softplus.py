@@ -14,7 +14,7 @@ derivative order follows by products alone:
 v keeps the smaller of s and 1 - s, so the curvature s (1 - s) keeps its relative precision where s is within
 fp32's spacing of 1. v is fp32 under bf16 layers too: a bf16 v (half the memory and traffic) rounds the slope
 once more, which made a trained MLP's bf16 parameter gradients measurably further from the exact ones and cost
-the MLP row F-score (docs/results.md, "The Softplus kernels from one exponential"). The forward kernel writes h
+the MLP row F-score (docs/performance.md). The forward kernel writes h
 and v; the three derivative kernels read v and do no transcendental arithmetic:
 
     first backward        g_z = g * s
@@ -29,28 +29,24 @@ inside the kernels too: `forward(z, out_dtype)`.
 
 h uses log(1 + e) where log1p(e) would be exact for e below fp32's spacing at 1 (beta z < -16.6): there h is
 below 6e-10 and comes out 0, an absolute error below 6e-10. With log the forward kernel, which also writes v,
-costs what torch's softplus alone did (docs/results.md, "The Softplus kernels from one exponential"); log1p made
+costs what torch's softplus alone did (docs/performance.md); log1p made
 it slower. Above beta z > 20 h is z, as nn.Softplus's threshold has it.
 
 Its four elementwise kernels are compiled by `torch.compile` (one fused loop each) when `compile=True`;
 `compile=False` runs the same formulas eagerly (the reference for the compiled kernels' tests). Values and
 derivatives equal `nn.Softplus(beta)`'s (tests/test_softplus.py).
 
-Choose with the top-level `softplus: auto | native | fused` (conf/config.yaml); `native` is nn.Softplus; `auto`
-(the default) is `fused` under bf16 hidden layers where torch.compile can build kernels, where it was measured
-faster, and `native` elsewhere (with fp32 layers on the default's narrow networks fused was slower:
-docs/results.md, "The value kernel as torch's own softplus").
+The compute policy (ncsdf/compute.py) puts it in place of nn.Softplus under `compute=fast` with bf16 hidden layers
+where torch.compile can build kernels, where it was measured faster; elsewhere the networks keep nn.Softplus (with
+fp32 layers on the default's narrow networks the fused kernels were slower: docs/performance.md).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import torch
 from torch import nn
 
-from ncsdf.utils.hardware import kernel_compiler
-from ncsdf.utils.kernels import KernelSet
+from ncsdf.kernels.compile import KernelSet
 
 SOFTPLUS_IMPLS = ("native", "fused", "auto")
 THRESHOLD = 20.0  # nn.Softplus's: linear above beta * z > 20
@@ -110,7 +106,8 @@ _SOURCES = {"act": _act, "gate": _gate, "gate_backward": _gate_backward, "accumu
 
 def kernel_set(compiled: bool) -> KernelSet:
     """The four elementwise kernels, eager or compiled."""
-    return KernelSet(_SOURCES, compiled, switch="softplus=fused", fallback="softplus=native (the same values, eager)")
+    return KernelSet(_SOURCES, compiled, switch="the fused Softplus (compute=fast, bf16)",
+                     fallback="compute=exact or hidden_precision=fp32")
 
 
 _EAGER = kernel_set(compiled=False)
@@ -182,21 +179,3 @@ class FusedSoftplus(nn.Module):
 
     def extra_repr(self) -> str:
         return f"beta={self.beta}, compiled={self.kernels.compiled}"
-
-
-def resolve_softplus(impl: str, hidden_precision: str, device_type: str | None = None) -> str:
-    """`impl`, or for "auto": fused with bf16 hidden layers (`hidden_precision`, already resolved) where
-    torch.compile can build kernels for `device_type` (None: the GPU if there is one, else the CPU), else native."""
-    if impl not in SOFTPLUS_IMPLS:
-        raise ValueError(f"softplus must be one of {SOFTPLUS_IMPLS}, got {impl!r}")
-    if impl == "auto":
-        return "fused" if hidden_precision == "bf16" and kernel_compiler(device_type) else "native"
-    return impl
-
-
-def softplus_factory(beta: float, impl: str, hidden_precision: str = "fp32") -> Callable[[], nn.Module]:
-    """A constructor of the chosen Softplus: `native` (nn.Softplus), `fused` (FusedSoftplus, compiled) or `auto`
-    (`resolve_softplus` with the network's resolved `hidden_precision`)."""
-    if resolve_softplus(impl, hidden_precision) == "native":
-        return lambda: nn.Softplus(beta=beta)
-    return lambda: FusedSoftplus(beta=beta, compile=True)
