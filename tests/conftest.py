@@ -1,8 +1,9 @@
 """Shared fixtures: Hydra composition of the project's conf/ and small overrides for fast runs; the small geometries
-that the model tests compare."""
+that the model tests compare; one tiny finished run for the tests that read a run back (run directory, analyses)."""
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from pathlib import Path
 
@@ -10,6 +11,7 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 
+from ncsdf.compute import ComputePolicy
 from ncsdf.config_dir import CONFIG_DIR as CONF_DIR
 
 # A small network and a short schedule, so a CPU fit takes well under a minute.
@@ -37,21 +39,24 @@ def compose_config(overrides: list[str] | None = None):
 TINY_GEOMETRIES = ("grid", "hybrid", "mlp")
 
 
-def tiny_geometry(name: str, **options):
-    """A small geometry of each kind (the MLP with a skip layer); `options` go to its constructor (precision,
-    Softplus, linear kernel)."""
+def tiny_geometry(name: str, compute: ComputePolicy | None = None, **options):
+    """A small geometry of each kind (the MLP with a skip layer), computed as `compute` says (None: exact);
+    `options` go to its constructor."""
+    from ncsdf.compute import EXACT
     from ncsdf.models.geometry import MLPGeometry
     from ncsdf.models.grid import GridGeometry
     from ncsdf.models.hybrid import HybridGeometry
 
     if name == "mlp":
-        return MLPGeometry(num_layers=4, hidden_dim=64, feature_dim=16, skip_layers=(2,), **options)
-    if name == "grid":
-        return GridGeometry(min_resolution=4, max_resolution=16, feature_dim=16, hidden_dim=32, **options)
-    if name == "hybrid":
-        return HybridGeometry(hidden_dim=64, smooth_dim=16, max_resolution=16, decoder_hidden_dim=32, feature_dim=16,
-                              **options)
-    raise ValueError(f"no tiny geometry {name!r}; one of {TINY_GEOMETRIES}")
+        geometry = MLPGeometry(num_layers=4, hidden_dim=64, feature_dim=16, skip_layers=(2,), **options)
+    elif name == "grid":
+        geometry = GridGeometry(min_resolution=4, max_resolution=16, feature_dim=16, hidden_dim=32, **options)
+    elif name == "hybrid":
+        geometry = HybridGeometry(hidden_dim=64, smooth_dim=16, max_resolution=16, decoder_hidden_dim=32, feature_dim=16,
+                                  **options)
+    else:
+        raise ValueError(f"no tiny geometry {name!r}; one of {TINY_GEOMETRIES}")
+    return (compute or EXACT).apply(geometry)
 
 
 def perturbed_pair(build: Callable[[str], torch.nn.Module], a: str, b: str):
@@ -73,3 +78,24 @@ def tiny_cfg(tmp_path):
         return compose_config(TINY_OVERRIDES + [f"run_dir={tmp_path / 'run'}", "logger=csv"] + list(extra or []))
 
     return make
+
+
+@pytest.fixture(scope="session")
+def finished_run(tmp_path_factory) -> Path:
+    """A 4-step NC-SDF run on the tiny analytic room with meshes every 2 steps and the switch at 2."""
+    from ncsdf.train import run
+
+    out = tmp_path_factory.mktemp("runs") / "tiny"
+    cfg = compose_config(TINY_OVERRIDES + [
+        f"run_dir={out}", "nc=on", "sampler=ips", "system.compensation.hidden_dim=16",
+        "schedule.max_steps=4", "schedule.stage2_start=2", "schedule.val_every=4", "schedule.checkpoint_every=4",
+        "schedule.mesh_resolution=32", "callbacks.mesh_export.every_n_steps=2",
+        "eval.settings.num_surface_points=4000", "eval.write_pictures=false",
+    ])
+    assert run(cfg) is not None
+    return out
+
+
+def json_lines(text: str) -> list[dict]:
+    """The JSON objects among printed lines (scripts print one per result)."""
+    return [json.loads(line) for line in text.splitlines() if line.startswith("{") and line.endswith("}")]

@@ -26,7 +26,8 @@ class Scene:
     masks:     optional (N, H, W) bool, pixels to train on
     gt_normals, gt_depths: optional exact per-pixel geometry, where the dataset knows it (synthetic
                and analytic rooms): (N, H, W, 3) camera-frame unit normals and (N, H, W) metric
-               z-depth (0 where the ray hits nothing); used by benchmarks, never by training
+               z-depth (0 where the ray hits nothing); used by analyses (`ncsdf-analyze normals`), never by
+               training
     """
 
     name: str

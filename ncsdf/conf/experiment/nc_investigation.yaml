@@ -2,7 +2,7 @@
 # Why the paper's stage 2 costs F-score here: variants of the Ours row (hybrid + IPS + nc=on) under
 # unbiased and biased priors, one run each (conf/nc_variant/*):
 #   python launch.py -m +experiment=nc_investigation [+nc_variant=identity,gate] [dataset=synthetic/room]
-# then: python benchmarks/region_breakdown.py multirun/<date>/<time>/*   (walls / floor / objects)
+# then: ncsdf-analyze regions multirun/<date>/<time>/*   (walls / floor / objects)
 defaults:
   - /row: ours
 hydra:

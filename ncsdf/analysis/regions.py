@@ -1,23 +1,21 @@
 """Recall and precision per region of a box-shaped room (synthetic or analytic): floor, ceiling, walls, objects.
 
-    python benchmarks/region_breakdown.py RUN_DIR [RUN_DIR ...] [--threshold 0.05]
+    ncsdf-analyze regions RUN [RUN ...] [--threshold 0.05]
 
-Scores each run's `mesh.ply` with the run's own evaluation protocol, then splits the (visible) GT
-points by region of the box-shaped room (floor, ceiling, the four walls, everything else = objects);
-predicted points are assigned the region of their nearest GT point. Prints one JSON line per run:
-which parts of the room the F-score is lost on.
+Scores each run's mesh.ply with the run's own evaluation protocol, then splits the (visible) GT points by region of
+the box-shaped room (floor, ceiling, the four walls, everything else = objects); predicted points take the region
+of their nearest GT point. Says which parts of the room the F-score is lost on. One JSON line per run.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ncsdf.analysis.checks import require_gt_mesh
 from ncsdf.eval.io import load_mesh
 from ncsdf.eval.protocols import evaluate_meshes
 from ncsdf.eval.score import scene_cameras
@@ -26,7 +24,7 @@ from ncsdf.run_dir import MESH, load_run
 REGIONS = ("floor", "ceiling", "wall", "object")
 
 
-def regions(points: np.ndarray, lo: np.ndarray, hi: np.ndarray, tol: float = 0.01) -> np.ndarray:
+def region_labels(points: np.ndarray, lo: np.ndarray, hi: np.ndarray, tol: float = 0.01) -> np.ndarray:
     """Region label of each point of the room shell (axis-aligned box lo..hi), else 'object'."""
     label = np.full(len(points), "object", dtype=object)
     on_wall = np.zeros(len(points), bool)
@@ -39,13 +37,14 @@ def regions(points: np.ndarray, lo: np.ndarray, hi: np.ndarray, tol: float = 0.0
 
 
 def breakdown(run_dir: Path, threshold: float) -> dict:
+    """The run's F-score and, per region, its share of the GT and predicted points, recall and precision."""
     run = load_run(run_dir, load_weights=False)
     settings = replace(run.eval_settings, threshold=threshold)
-    gt = load_mesh(run.scene.gt_mesh_path)
-    result = evaluate_meshes(load_mesh(run_dir / MESH), gt, settings, scene_cameras(run.scene, settings))
+    gt = load_mesh(require_gt_mesh(run))
+    result = evaluate_meshes(load_mesh(Path(run_dir) / MESH), gt, settings, scene_cameras(run.scene, settings))
     lo, hi = gt.bounds
     gt_pts, pred_pts = result.gt_points.points, result.pred_points.points
-    gt_region = regions(gt_pts, lo, hi)
+    gt_region = region_labels(gt_pts, lo, hi)
     pred_region = gt_region[cKDTree(gt_pts).query(pred_pts)[1]]
     out = {"run": str(run_dir), "fscore": round(float(result.metrics["fscore"]), 4)}
     for name in REGIONS:
@@ -57,18 +56,3 @@ def breakdown(run_dir: Path, threshold: float) -> dict:
             "precision": round(float(np.mean(result.d_pred[p] < threshold)), 3) if p.any() else None,
         }
     return out
-
-
-def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("runs", nargs="+", type=Path)
-    parser.add_argument("--threshold", type=float, default=0.05)
-    args = parser.parse_args(argv)
-    for run in args.runs:
-        if not (run / MESH).is_file():
-            parser.error(f"{run}: no {MESH}")
-        print(json.dumps(breakdown(run, args.threshold)), flush=True)
-
-
-if __name__ == "__main__":
-    main()
