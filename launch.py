@@ -1,15 +1,7 @@
-"""Entry point: `python launch.py [overrides]` composes ncsdf/conf/ and hands it to ncsdf.train.run."""
+"""Entry point in a checkout: `python launch.py [overrides]`, the same command as the installed `ncsdf-train`
+(ncsdf/launch.py: Hydra composes ncsdf/conf/ and ncsdf.train.run trains it)."""
 
-import hydra
-from omegaconf import DictConfig
-
-from ncsdf.train import run
-
-
-@hydra.main(version_base="1.3", config_path="ncsdf/conf", config_name="config")
-def main(cfg: DictConfig) -> float | None:
-    return run(cfg)
-
+from ncsdf.launch import main
 
 if __name__ == "__main__":
     main()

@@ -1,11 +1,15 @@
-"""Logger factories for the `logger` config group; wandb never blocks start-up without a network."""
+"""Logger factories for the `logger` config group; wandb never blocks start-up without a network, and
+TensorBoard (an optional extra) fails with one clear error when it is not installed."""
 
 from __future__ import annotations
 
 import logging
 import netrc
 import os
+from collections.abc import Sequence
 from pathlib import Path
+
+from ncsdf.extras import require_extra
 
 log = logging.getLogger(__name__)
 
@@ -79,6 +83,15 @@ def wandb_logger(
     )
 
 
+def tensorboard_logger(save_dir: str, name: str = "tensorboard", **kwargs):
+    """A Lightning TensorBoardLogger; TensorBoard is the `tensorboard` extra (pip install 'ncsdf[tensorboard]'),
+    so without it `logger=tensorboard` stops with a MissingExtraError saying so, before any training."""
+    require_extra("tensorboard", ("tensorboard", "tensorboardX"), "logger=tensorboard")
+    from lightning.pytorch.loggers import TensorBoardLogger
+
+    return TensorBoardLogger(save_dir=save_dir, name=name, **kwargs)
+
+
 def finish_wandb_runs() -> None:
     """Close the process's active wandb run, if any: a Hydra multirun runs its jobs in one process,
     and a WandbLogger would otherwise silently log the next job into the previous job's run."""
@@ -89,14 +102,12 @@ def finish_wandb_runs() -> None:
         wandb.finish()
 
 
-def log_eval_metrics(loggers, payload: dict, step: int) -> None:
-    """The evaluation metrics as `eval/*` scalars on every logger; on wandb also in the run summary
-    and as a one-row table."""
+def log_eval_metrics(loggers, payload: dict, step: int, keys: Sequence[str]) -> None:
+    """The evaluation metrics `keys` of `payload` (the caller's metric columns) as `eval/*` scalars on every
+    logger; on wandb also in the run summary and as a one-row table."""
     from lightning.pytorch.loggers import WandbLogger
 
-    from ncsdf.eval.report import COLUMNS
-
-    keys = [k for k, _ in COLUMNS]
+    keys = list(keys)
     scalars = {f"eval/{k}": float(payload[k]) for k in keys}
     for logger in loggers:
         logger.log_metrics(scalars, step=step)

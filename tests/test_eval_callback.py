@@ -13,7 +13,7 @@ from omegaconf import OmegaConf
 from ncsdf.data.scene import Scene
 from ncsdf.eval.protocols import EvalSettings
 from ncsdf.eval.score import Evaluate
-from ncsdf.run_dir import write_mesh
+from ncsdf.run_dir import METRICS, write_mesh
 
 CONF = Path(__file__).resolve().parents[1] / "ncsdf" / "conf" / "eval"
 
@@ -53,7 +53,7 @@ def make_run(tmp_path, gt: bool = True):
 
 def evaluate(protocol, points, scene, mesh, run, loggers=(), write_pictures=True, **settings):
     evaluator = Evaluate(EvalSettings(protocol, 0.05, points, **settings), write_pictures=write_pictures, device="cpu")
-    return evaluator(mesh, scene, run, run / "mesh.ply", "cpu", loggers, 123)
+    return evaluator(mesh, scene, run, run / "mesh.ply", "cpu", loggers, 123, metrics_path=run / METRICS)
 
 
 def test_writes_metrics_json_pictures_and_logs(tmp_path):

@@ -1,7 +1,7 @@
 """`score_mesh`: the one evaluation path, used by the training callback, `ncsdf-eval` and `LoadedRun`.
 
-Loads the GT, runs the protocol, and returns the metrics payload; optionally writes `metrics.json`
-and the pictures (distance-coloured meshes, P/R/F curve).
+Loads the GT, runs the protocol, and returns the metrics payload; optionally writes it as JSON (the caller
+names the file: a run's is ncsdf.run_dir.METRICS) and the pictures (distance-coloured meshes, P/R/F curve).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from ncsdf.data.scene import Scene
 from ncsdf.eval.cameras import EvalCameras, cameras_from_scene, load_scannet_cameras
 from ncsdf.eval.io import MeshEvalError, check_mesh, load_mesh
 from ncsdf.eval.protocols import EvalSettings, evaluate_meshes
-from ncsdf.eval.report import format_table, write_json
+from ncsdf.eval.report import COLUMNS, format_table, write_json
 
 log = logging.getLogger(__name__)
 
@@ -53,15 +53,13 @@ def score_mesh_against(pred: trimesh.Trimesh, gt_path: Path, cameras: EvalCamera
 
 
 def score_mesh(pred: trimesh.Trimesh, scene: Scene, settings: EvalSettings, out_dir: Path | None = None,
-               write_pictures: bool = False, identity: dict | None = None) -> dict:
-    """`score_mesh_against` a scene's GT with the scene's cameras; writes `out_dir/metrics.json` when
-    `out_dir` is given. A mesh that cannot be scored (empty, unseen) is recorded as an error payload."""
-    from ncsdf.run_dir import METRICS
-
+               write_pictures: bool = False, identity: dict | None = None, json_path: Path | None = None) -> dict:
+    """`score_mesh_against` a scene's GT with the scene's cameras; writes the payload to `json_path` and the
+    pictures into `out_dir` when given. A mesh that cannot be scored (empty, unseen) is recorded as an error
+    payload."""
     if scene.gt_mesh_path is None:
         raise MeshEvalError(f"scene {scene.name} has no GT mesh to evaluate against")
     identity = {"scene": scene.name, "gt": str(scene.gt_mesh_path), **(identity or {})}
-    json_path = Path(out_dir) / METRICS if out_dir is not None else None
     try:
         cameras = scene_cameras(scene, settings)
         return score_mesh_against(pred, scene.gt_mesh_path, cameras, settings, identity, out_dir, json_path,
@@ -77,7 +75,8 @@ def score_mesh(pred: trimesh.Trimesh, scene: Scene, settings: EvalSettings, out_
 
 class Evaluate:
     """A run's evaluation (the `eval` config group): score the final mesh against the scene's GT,
-    write `metrics.json` and the pictures into the run directory, log the metrics.
+    write the metrics to the caller's `metrics_path` (MeshExport: `<run dir>/metrics.json`; None: none) and the
+    pictures into the run directory, log the metrics.
 
     `device: auto` rasterises on the training device when it is a GPU, else on the CPU."""
 
@@ -86,8 +85,8 @@ class Evaluate:
         self.write_pictures = write_pictures
         self.device = device
 
-    def __call__(self, mesh: trimesh.Trimesh, scene: Scene, run_dir: Path, mesh_path: Path,
-                 module_device: str = "cpu", loggers=(), step: int = 0) -> dict | None:
+    def __call__(self, mesh: trimesh.Trimesh, scene: Scene, run_dir: Path, mesh_path: Path, module_device: str = "cpu",
+                 loggers=(), step: int = 0, metrics_path: Path | None = None) -> dict | None:
         if scene.gt_mesh_path is None:
             log.warning("evaluation: scene %s has no GT mesh; skipping mesh evaluation", scene.name)
             return None
@@ -98,9 +97,9 @@ class Evaluate:
         settings = replace(self.settings, device=device)
         identity = {"run": Path(run_dir).name, "run_dir": str(run_dir), "pred": str(mesh_path)}
         payload = score_mesh(mesh, scene, settings, out_dir=Path(run_dir), write_pictures=self.write_pictures,
-                             identity=identity)
+                             identity=identity, json_path=metrics_path)
         if "error" not in payload:
             from ncsdf.loggers import log_eval_metrics
 
-            log_eval_metrics(loggers, payload, step)
+            log_eval_metrics(loggers, payload, step, keys=[k for k, _ in COLUMNS])
         return payload

@@ -1,3 +1,4 @@
+# TensorBoard is an optional extra: pip install 'ncsdf[tensorboard]' (without it this logger stops with that hint).
 tensorboard:
-  _target_: lightning.pytorch.loggers.TensorBoardLogger
+  _target_: ncsdf.loggers.tensorboard_logger
   name: tensorboard
