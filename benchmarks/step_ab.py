@@ -2,7 +2,7 @@
 
     python benchmarks/step_ab.py "hidden_precision=fp32" "hidden_precision=bf16"
     python benchmarks/step_ab.py "compute=exact upsampling=cached" "compute=fast" geometry=mlp nc=off --steps 16
-    python benchmarks/step_ab.py "" "system.backward_to_parameters=false" dataset=analytic/tiny schedule=paper
+    python benchmarks/step_ab.py "" "upsampling=network" dataset=analytic/tiny schedule=paper
 
 This CPU's speed drifts between runs of a script (10-20% within minutes, up to 2x within an hour), more than
 many of the levers measured, so two

@@ -48,6 +48,12 @@ def resolve_precision(hidden_precision: str, device_type: str | None = None) -> 
     return hidden_precision
 
 
+def device_for(accelerator: str) -> str | None:
+    """The device type a Lightning `accelerator` trains on: "cpu", "cuda" (for "gpu" and "cuda"), or None for "auto"
+    (the GPU if there is one)."""
+    return {"cpu": "cpu", "gpu": "cuda", "cuda": "cuda"}.get(str(accelerator))
+
+
 @dataclass(frozen=True)
 class ComputePolicy:
     """What runs in place of the plain computation (module docstring); the defaults are the exact path."""
@@ -63,11 +69,13 @@ class ComputePolicy:
                              f"got {self.hidden_precision!r}")
 
     @classmethod
-    def build(cls, mode: str = "fast", hidden_precision: str = "auto", device_type: str | None = None) -> ComputePolicy:
+    def build(cls, mode: str = "fast", hidden_precision: str = "auto", accelerator: str = "auto") -> ComputePolicy:
         """The policy of `compute=mode`: "fast" takes every faster path (the fused Softplus only with bf16 layers and
-        where torch.compile can build kernels, where it was measured faster); "exact" none but the precision asked."""
+        where torch.compile can build kernels, where it was measured faster); "exact" none but the precision asked.
+        `accelerator`: Lightning's (`trainer.accelerator`), which says whether the CPU or the GPU decides."""
         if mode not in MODES:
             raise ValueError(f"compute must be one of {MODES}, got {mode!r}")
+        device_type = device_for(accelerator)
         precision = resolve_precision(hidden_precision, device_type)
         if mode == "exact":
             return cls(hidden_precision=precision)
@@ -110,6 +118,6 @@ def resolve_config(cfg: DictConfig) -> None:
     that the run's saved config records the choice."""
     if "hidden_precision" not in cfg:
         return
-    accelerator = str(OmegaConf.select(cfg, "trainer.accelerator", default="auto"))
+    accelerator = OmegaConf.select(cfg, "trainer.accelerator", default="auto")
     with open_dict(cfg):
-        cfg.hidden_precision = resolve_precision(cfg.hidden_precision, "cpu" if accelerator == "cpu" else None)
+        cfg.hidden_precision = resolve_precision(cfg.hidden_precision, device_for(accelerator))

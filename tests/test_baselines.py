@@ -167,7 +167,7 @@ def test_every_method_preset_trains_and_is_scored_through_launch_py(tmp_path):
     cmd = [
         sys.executable, "launch.py", "-m", "+experiment=baselines", "dataset=analytic/tiny", "schedule=smoke",
         "schedule.max_steps=8", "schedule.val_every=8", "schedule.stage2_start=4", "schedule.mesh_resolution=40",
-        "schedule.rays_per_batch=128", "threads=1", "trainer.log_every_n_steps=2",
+        "schedule.rays_per_batch=128", "machine.threads=1", "trainer.log_every_n_steps=2",
         f"hydra.sweep.dir={sweep_dir}", "hydra.sweep.subdir=${hydra.job.num}",
     ]
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=900)

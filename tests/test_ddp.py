@@ -191,7 +191,7 @@ def test_two_cpu_processes_write_one_run_and_match_one_process(tmp_path):
     assert (run / "train_ddp_process_1.log").is_file()  # rank 1 ran in rank 0's run directory (Hydra's job log)
     f_ddp = json.loads((run / "metrics.json").read_text())["fscore"]
 
-    single, _ = _launch([f"schedule.rays_per_batch={RAYS}", "threads=1"], tmp_path, "single")
+    single, _ = _launch([f"schedule.rays_per_batch={RAYS}", "machine.threads=1"], tmp_path, "single")
     f_single = json.loads((single / "metrics.json").read_text())["fscore"]
     assert min(f_ddp, f_single) > F_FLOOR, (f_ddp, f_single)
     assert abs(f_ddp - f_single) <= F_TOLERANCE, (f_ddp, f_single)

@@ -16,6 +16,7 @@ import pytest
 import torch
 from conftest import compose_config
 
+from ncsdf.compute import ComputePolicy
 from ncsdf.train import build
 
 DEVICE = torch.device(os.environ.get("NCSDF_GPU_TESTS_ON", "cuda"))
@@ -68,10 +69,7 @@ def test_bf16_matches_fp32_on_the_gpu():
 
     torch.manual_seed(0)
     exact = HybridGeometry(hidden_dim=128, max_resolution=64).to(DEVICE)
-    fast = copy.deepcopy(exact)
-    for m in fast.modules():
-        if hasattr(m, "hidden_precision"):
-            m.hidden_precision = "bf16"
+    fast = ComputePolicy(hidden_precision="bf16").apply(copy.deepcopy(exact))
     x = torch.rand(65536, 3, device=DEVICE) * 1.6 - 0.8
     s0, f0, g0 = exact.sdf_and_gradient(x, create_graph=False)
     s1, f1, g1 = fast.sdf_and_gradient(x, create_graph=False)
@@ -81,16 +79,17 @@ def test_bf16_matches_fp32_on_the_gpu():
 
 
 def test_bf16_feature_rows_on_the_gpu():
-    """feature_precision=hidden under bf16 (the default there) against fp32 feature rows on the device: the SDF and its
-    gradient unchanged (the SDF row does not read the feature rows), the features in bf16 within bf16's tolerance."""
+    """The policy's mixed_features under bf16 (compute=fast there) against fp32 feature rows on the device: the SDF
+    and its gradient unchanged (the SDF row does not read the feature rows), the features in bf16 within bf16's
+    tolerance."""
     from ncsdf.models.geometry import MLPGeometry
 
     torch.manual_seed(0)
-    models = {p: MLPGeometry(hidden_dim=128, hidden_precision="bf16", feature_precision=p).to(DEVICE)
-              for p in ("fp32", "hidden")}
-    models["hidden"].load_state_dict(models["fp32"].state_dict())
+    plain = MLPGeometry(hidden_dim=128).to(DEVICE)
+    models = {mixed: ComputePolicy(hidden_precision="bf16", mixed_features=mixed).apply(copy.deepcopy(plain))
+              for mixed in (False, True)}
     x = torch.rand(65536, 3, device=DEVICE) * 1.6 - 0.8
-    (s0, f0, g0), (s1, f1, g1) = (models[p].sdf_and_gradient(x, create_graph=False) for p in ("fp32", "hidden"))
+    (s0, f0, g0), (s1, f1, g1) = (models[m].sdf_and_gradient(x, create_graph=False) for m in (False, True))
     assert f0.dtype == torch.float32 and f1.dtype == torch.bfloat16
     assert torch.allclose(s1, s0, rtol=0, atol=1e-6) and torch.allclose(g1, g0, rtol=0, atol=1e-5)
     assert float((f1.float() - f0).norm() / f0.norm()) < 0.03
@@ -106,36 +105,38 @@ def eikonal_results(model: torch.nn.Module) -> tuple[torch.Tensor, torch.Tensor,
 
 
 def test_fused_softplus_matches_native_on_the_gpu():
-    """softplus=fused (compiled by Triton on CUDA) against nn.Softplus: SDF, gradient, eikonal parameter gradients."""
+    """The policy's fused Softplus (compiled by Triton on CUDA) against nn.Softplus, both with fp32 layers: SDF,
+    gradient, eikonal parameter gradients."""
+    from ncsdf.kernels.softplus import FusedSoftplus
     from ncsdf.models.hybrid import HybridGeometry
 
     torch.manual_seed(0)
     native = HybridGeometry(hidden_dim=128, max_resolution=64).to(DEVICE)
-    torch.manual_seed(0)
-    fused = HybridGeometry(hidden_dim=128, max_resolution=64, softplus_impl="fused").to(DEVICE)
-    fused.load_state_dict(native.state_dict())
+    fused = ComputePolicy(fused_softplus=True).apply(copy.deepcopy(native))
+    assert any(isinstance(m, FusedSoftplus) for m in fused.modules())
+    assert not any(isinstance(m, torch.nn.Softplus) for m in fused.modules())
     (s0, g0, p0), (s1, g1, p1) = (eikonal_results(model) for model in (native, fused))
     torch.testing.assert_close(s1, s0, rtol=1e-4, atol=1e-5)
     torch.testing.assert_close(g1, g0, rtol=1e-3, atol=1e-4)
     assert float((p1 - p0).norm() / p0.norm()) < 1e-3
 
 
-def test_fused_grid_interpolation_matches_autograd_on_the_gpu():
-    """grid_interpolation=fused (compiled by Triton on CUDA) against autograd: SDF, gradient, eikonal parameter
-    gradients (the table's included)."""
+def test_the_fast_policy_with_bf16_agrees_with_the_exact_path_on_the_gpu():
+    """`compute=fast hidden_precision=bf16` as built for this device (on CUDA with Triton: bf16 layers, bf16 feature
+    rows, the fused Softplus) against the exact path: SDF, gradient and eikonal parameter gradients within bf16's
+    tolerance."""
     from ncsdf.models.hybrid import HybridGeometry
 
     torch.manual_seed(0)
-    plain = HybridGeometry(hidden_dim=128, max_resolution=64, grid_interpolation="autograd").to(DEVICE)
-    fused = HybridGeometry(hidden_dim=128, max_resolution=64, grid_interpolation="fused").to(DEVICE)
-    fused.load_state_dict(plain.state_dict())
-    with torch.no_grad():  # a table far from its near-zero init, so its gradients matter
-        for model in (plain, fused):
-            model.grid.table.copy_(torch.linspace(-0.5, 0.5, model.grid.table.numel(), device=DEVICE).view_as(model.grid.table))
-    (s0, g0, p0), (s1, g1, p1) = (eikonal_results(model) for model in (plain, fused))
-    torch.testing.assert_close(s1, s0, rtol=1e-4, atol=1e-5)
-    torch.testing.assert_close(g1, g0, rtol=1e-3, atol=1e-4)
-    assert float((p1 - p0).norm() / p0.norm()) < 1e-4
+    exact = HybridGeometry(hidden_dim=128, max_resolution=64).to(DEVICE)
+    policy = ComputePolicy.build("fast", "bf16", DEVICE.type)
+    assert policy.mixed and policy.mixed_features and policy.fused_adam
+    fast = policy.apply(copy.deepcopy(exact))
+    (s0, g0, p0), (s1, g1, p1) = (eikonal_results(model) for model in (exact, fast))
+    assert float((s1 - s0).norm() / s0.norm()) < 0.03 and float((g1 - g0).norm() / g0.norm()) < 0.03
+    angle = torch.rad2deg(torch.acos(torch.nn.functional.cosine_similarity(g1, g0, dim=-1).clamp(-1, 1)))
+    assert float(angle.mean()) < 1.0
+    assert float((p1 - p0).norm() / p0.norm()) < 0.03  # 0.005 measured on a CPU
 
 
 def test_the_up_sampling_cache_places_the_same_samples_on_the_gpu():

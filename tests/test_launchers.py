@@ -30,6 +30,28 @@ def test_explicit_threads_win_and_auto_outside_a_launcher_is_torch_default():
     assert job_threads("auto") is None and job_threads(None) is None
 
 
+def test_the_machine_groups_threads_set_torchs_threads(monkeypatch):
+    """`machine.threads` (the machine group, ncsdf/conf/machine/default.yaml) reaches torch; `auto` outside a launcher
+    leaves torch's default."""
+    import torch
+
+    from ncsdf import train
+    from tests.conftest import compose_config
+
+    monkeypatch.setattr(train, "flush_denormals", lambda enabled: True)  # leave this process's float mode alone
+    monkeypatch.setattr(train, "keep_freed_memory", lambda: True)  # and its malloc
+    before = torch.get_num_threads()
+    try:
+        assert compose_config([]).machine.threads == "auto"
+        train.apply_machine_settings(compose_config(["machine.threads=1"]).machine)
+        assert torch.get_num_threads() == 1
+        torch.set_num_threads(2)
+        train.apply_machine_settings(compose_config([]).machine)
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)
+
+
 def test_parallel_launcher_runs_jobs_with_one_thread_each(tmp_path):
     pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
     out, _ = sweep(tmp_path, "parallel")

@@ -1,5 +1,6 @@
 """keep_freed_memory: large freed blocks are reused without page faults, training's values do not change, and
-the run applies it as configured. Each check that needs glibc's default malloc runs in a fresh process."""
+the run applies it as the `machine` group says. Each check that needs glibc's default malloc runs in a fresh
+process."""
 
 from __future__ import annotations
 
@@ -102,9 +103,9 @@ def test_a_run_keeps_freed_memory_unless_configured_off(monkeypatch, tiny_cfg):
     calls = []
     monkeypatch.setattr(train, "keep_freed_memory", lambda: calls.append(1) or True)
     monkeypatch.setattr(train, "flush_denormals", lambda enabled: True)  # leave this process's float mode alone
-    train.apply_process_settings(tiny_cfg())
+    train.apply_machine_settings(tiny_cfg().machine)
     assert calls == [1]
-    train.apply_process_settings(tiny_cfg(["keep_freed_memory=false"]))
+    train.apply_machine_settings(tiny_cfg(["machine.keep_freed_memory=false"]).machine)
     assert calls == [1]
 
 

@@ -1,5 +1,5 @@
 """The weighted sum of a grid cell's 8 corner features, `torch.bmm(w, v)`, with derivatives that avoid bmm's
-outer products (`grid_interpolation: autograd`).
+outer products (the grids' trilinear interpolation, ncsdf/models/grid_encoding.py).
 
 Autograd's bmm backward computes d/dv = w^T g as a batched (8 x 1) @ (1 x C) product, which the CPU's batched
 matmul runs several times slower than the same outer product as a broadcast multiply; the eikonal loss's double

@@ -48,7 +48,6 @@ from torch import nn
 
 from ncsdf.kernels.compile import KernelSet
 
-SOFTPLUS_IMPLS = ("native", "fused", "auto")
 THRESHOLD = 20.0  # nn.Softplus's: linear above beta * z > 20
 
 

@@ -121,7 +121,7 @@ class SDFMLP(nn.Module):
         return self._outputs(encoded, with_features=True)
 
     def sdf(self, encoded: torch.Tensor) -> torch.Tensor:
-        """The SDF (..., 1) alone; with `sdf_head="separate"` without computing the feature rows."""
+        """The SDF (..., 1) alone; without computing the feature rows (unless `joint_output`)."""
         return self._outputs(encoded, with_features=False)[0]
 
     def _outputs(self, encoded: torch.Tensor, with_features: bool) -> tuple[torch.Tensor, torch.Tensor | None]:

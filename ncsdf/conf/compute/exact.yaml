@@ -8,3 +8,4 @@ compute:
   _target_: ncsdf.compute.ComputePolicy.build
   mode: exact
   hidden_precision: ${hidden_precision}
+  accelerator: ${trainer.accelerator}

@@ -4,3 +4,4 @@
 _target_: ncsdf.compute.ComputePolicy.build
 mode: fast
 hidden_precision: ${hidden_precision}
+accelerator: ${trainer.accelerator}   # whether the CPU or the GPU decides what runs fast
