@@ -6,7 +6,6 @@ The venv sees the system's site-packages (torch, Lightning, ... come from there)
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
 import shutil
@@ -70,8 +69,10 @@ def copy_sources(dest: Path) -> Path:
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory) -> dict[str, Path]:
     """Build the wheel from a copy of the sources, install it into a fresh --system-site-packages venv."""
+    # asked in a child process: looking pip up here would make setuptools' distutils shim step aside for the rest of
+    # this process, and torch.compile's later import of setuptools would then fail
     for prerequisite in ("pip", "setuptools", "venv"):
-        if importlib.util.find_spec(prerequisite) is None:
+        if subprocess.run([sys.executable, "-c", f"import {prerequisite}"], capture_output=True).returncode != 0:
             pytest.skip(f"building and installing a wheel needs {prerequisite}")
     tmp = tmp_path_factory.mktemp("install")
     src = copy_sources(tmp / "src")

@@ -41,7 +41,7 @@ def test_a_run_writes_the_files_the_module_names(finished_run):
     saved = OmegaConf.load(finished_run / rd.CONFIG)  # the run records what `auto` chose (compute.resolve_config)
     assert saved.hidden_precision in ("fp32", "bf16")
     assert saved.compute == {"_target_": "ncsdf.compute.ComputePolicy.build", "mode": "fast",
-                             "hidden_precision": saved.hidden_precision}
+                             "hidden_precision": saved.hidden_precision, "accelerator": saved.trainer.accelerator}
     assert saved.system.compute == saved.compute  # the policy the system was built with
 
 
