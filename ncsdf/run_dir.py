@@ -29,6 +29,7 @@ MESHES = "meshes"  # periodic exports: meshes/step_XXXXXX.ply
 METRICS = "metrics.json"
 VALIDATION = "val"
 TEXTURE_PREVIEW = "texture_preview.png"
+INTERRUPTED = "interrupted.json"  # a signal stopped the run: its step and the signal
 # Files whose presence means a run already used the directory.
 FINISHED_MARKERS = (MESH, METRICS, CHECKPOINTS)
 
@@ -46,10 +47,34 @@ def checkpoint_path(run_dir: Path) -> Path:
     return Path(run_dir) / CHECKPOINTS / LAST_CHECKPOINT
 
 
+def write_interrupted(run_dir: Path, step: int, signal_name: str) -> None:
+    """Record that `signal_name` stopped the run after `step` (its checkpoint holds that step)."""
+    (Path(run_dir) / INTERRUPTED).write_text(json.dumps({"step": int(step), "signal": signal_name}))
+
+
+def unfinished(run_dir: Path) -> str | None:
+    """How an unfinished run stopped ("stopped by SIGTERM at step 638", "stopped at its last checkpoint"), or None
+    when the directory holds no checkpoint without a final mesh."""
+    run_dir = Path(run_dir)
+    if (run_dir / MESH).exists() or not checkpoint_path(run_dir).is_file():
+        return None
+    marker = run_dir / INTERRUPTED
+    if marker.is_file():
+        info = json.loads(marker.read_text())
+        return f"stopped by {info['signal']} at step {info['step']}"
+    return "stopped at its last checkpoint (killed?)"
+
+
 def refuse_to_overwrite(run_dir: Path, resuming: bool) -> None:
-    """A run never overwrites an earlier run's outputs."""
+    """A run never overwrites an earlier run's outputs; an unfinished one says how to resume it."""
     if resuming:
         return
+    stopped = unfinished(run_dir)
+    if stopped:
+        raise SceneError(
+            f"{run_dir}: holds an unfinished run ({stopped}); resume it with ckpt_path=auto and "
+            f"hydra.run.dir={run_dir} (the same overrides otherwise), or choose another hydra.run.dir"
+        )
     taken = [m for m in FINISHED_MARKERS if (Path(run_dir) / m).exists()]
     if taken:
         raise SceneError(

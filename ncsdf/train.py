@@ -15,6 +15,8 @@ from lightning.pytorch.callbacks import LearningRateMonitor, ModelCheckpoint
 from omegaconf import DictConfig, OmegaConf
 
 from ncsdf import run_dir as rd
+from ncsdf.callbacks.resume import CheckpointOnSignal, RandomState, TrainingInterrupted
+from ncsdf.checkpoints import AUTO, AtomicCheckpointIO, CheckpointError, check_resumable, resolve_ckpt_path
 from ncsdf.compute import resolve_config
 from ncsdf.data.scene import SceneError
 from ncsdf.distributed import process_rank
@@ -79,11 +81,13 @@ def build_loggers(cfg: DictConfig, run_dir: Path) -> list:
 
 
 def build_callbacks(cfg: DictConfig, run_dir: Path) -> list[L.Callback]:
-    """The config's callbacks (MeshExport holds the run's evaluation), then checkpointing."""
+    """The config's callbacks (MeshExport holds the run's evaluation), then checkpointing: periodic, on a signal,
+    and the random generators' states in each checkpoint (ncsdf/callbacks/resume.py)."""
     callbacks = [instantiate(spec) for spec in (cfg.callbacks or {}).values() if spec is not None]
+    callbacks += [RandomState(), CheckpointOnSignal(run_dir)]
     callbacks.append(
-        ModelCheckpoint(dirpath=str(run_dir / rd.CHECKPOINTS), save_last=True,
-                        every_n_train_steps=cfg.schedule.checkpoint_every, save_top_k=0)
+        ModelCheckpoint(dirpath=str(run_dir / rd.CHECKPOINTS), save_last=True, enable_version_counter=False,
+                        every_n_train_steps=cfg.schedule.checkpoint_every, save_top_k=0)  # a resumed run writes on
     )
     callbacks.append(LearningRateMonitor(logging_interval="step"))
     return callbacks
@@ -109,6 +113,7 @@ def build(cfg: DictConfig, run_dir: Path) -> tuple[L.Trainer, L.LightningModule,
         num_sanity_val_steps=0,
         logger=build_loggers(cfg, run_dir) or False,
         callbacks=build_callbacks(cfg, run_dir),
+        plugins=[AtomicCheckpointIO()],
         **trainer_arguments(cfg.trainer),
     )
     return trainer, system, datamodule
@@ -121,15 +126,29 @@ def run(cfg: DictConfig) -> float | None:
     try:
         resolve_config(cfg)
         apply_machine_settings(cfg.get("machine"))  # before the run directory: a bad setting leaves no half-made run behind
+        if cfg.ckpt_path == AUTO and (run_dir / rd.MESH).is_file() and (run_dir / rd.METRICS).is_file():
+            log.info("%s: the run has finished already; nothing to resume", run_dir)  # a requeued finished job
+            return float(json.loads((run_dir / rd.METRICS).read_text()).get("fscore", float("nan")))
+        ckpt_path = resolve_ckpt_path(cfg.ckpt_path, run_dir)
         if rank_zero:
-            rd.refuse_to_overwrite(run_dir, resuming=cfg.ckpt_path is not None)
+            rd.refuse_to_overwrite(run_dir, resuming=ckpt_path is not None)
             run_dir.mkdir(parents=True, exist_ok=True)
             (run_dir / rd.CONFIG).write_text(OmegaConf.to_yaml(cfg, resolve=True))
+            (run_dir / rd.INTERRUPTED).unlink(missing_ok=True)
         L.seed_everything(cfg.seed, workers=True)
         finish_wandb_runs()  # never log into a run left open by an earlier job of this process
         trainer, system, datamodule = build(cfg, run_dir)
-        trainer.fit(system, datamodule=datamodule, ckpt_path=cfg.ckpt_path)
-    except (SceneError, NonFiniteLossError, IncompatibleConfigError) as exc:
+        if ckpt_path is not None:
+            check_resumable(ckpt_path, system)
+            log.info("resuming from %s", ckpt_path)
+        trainer.fit(system, datamodule=datamodule, ckpt_path=ckpt_path)
+    except TrainingInterrupted as stop:
+        message = (f"training stopped by {stop.signal_name} after step {stop.step}; checkpoint {stop.checkpoint}. "
+                   f"Resume with the same overrides plus ckpt_path=auto hydra.run.dir={run_dir}")
+        log.warning("%s", message)
+        print(message, file=sys.stderr)
+        raise SystemExit(stop.exit_code) from None
+    except (SceneError, NonFiniteLossError, IncompatibleConfigError, CheckpointError) as exc:
         log.error("%s", exc)
         print(f"error: {exc}", file=sys.stderr)
         raise SystemExit(1) from None

@@ -5,6 +5,8 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
+import pytest
+
 import torch
 
 from ncsdf.train import run
@@ -51,11 +53,15 @@ def test_resume_in_stage2_stays_in_stage2(tiny_cfg, tmp_path):
     first = nc_cfg(tiny_cfg, ["schedule.max_steps=6", "schedule.stage2_start=2", "schedule.checkpoint_every=6"])
     run(first)
     ckpt = Path(first.run_dir) / "checkpoints" / "last.ckpt"
-    # resume with a later switch step: the checkpointed stage must win, not the new threshold
-    resumed = nc_cfg(tiny_cfg, ["schedule.max_steps=10", "schedule.stage2_start=100", f"ckpt_path={ckpt}", f"run_dir={tmp_path / 'r2'}"])
+    # a longer run from the checkpoint trains on in stage 2
+    resumed = nc_cfg(tiny_cfg, ["schedule.max_steps=10", "schedule.stage2_start=2", f"ckpt_path={ckpt}", f"run_dir={tmp_path / 'r2'}"])
     run(resumed)
     stages = stage_log(Path(resumed.run_dir))
     assert stages and all(v == 2.0 for v in stages.values())
+    # another switch step is another config: refused, naming the key (tests/test_resume.py checks the message)
+    other = nc_cfg(tiny_cfg, ["schedule.max_steps=10", "schedule.stage2_start=100", f"ckpt_path={ckpt}", f"run_dir={tmp_path / 'r3'}"])
+    with pytest.raises(SystemExit):
+        run(other)
 
 
 def test_the_host_copy_of_the_stage_follows_the_buffer(tiny_cfg):

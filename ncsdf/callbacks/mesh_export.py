@@ -35,6 +35,13 @@ class MeshExport(L.Callback):
     def on_train_start(self, trainer, pl_module) -> None:
         self._tick = time.perf_counter()
 
+    def state_dict(self) -> dict:
+        """The training seconds so far, so that a resumed run's mesh sidecars count the interrupted part too."""
+        return {"train_seconds": self._elapsed()}
+
+    def load_state_dict(self, state_dict: dict) -> None:
+        self._train_seconds = float(state_dict.get("train_seconds", 0.0))
+
     def _elapsed(self) -> float:
         """Training wall time so far, not counting the exports themselves."""
         now = time.perf_counter()

@@ -54,6 +54,19 @@ class PixelSampler(ABC):
     def _move_tables(self, device: torch.device) -> None:
         """Subclasses move their own index tables."""
 
+    def state_dict(self) -> dict:
+        """Where the pixel stream stands: its rank, device and generator state (a resumed run draws on from
+        there; tests/test_resume.py)."""
+        return {"rank": self.rank, "seed": self.seed, "device": str(self.device),
+                "generator": self._generator.get_state()}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Continue the stream `state_dict` saved, on the device it was drawn on."""
+        self.to(state["device"])
+        self.rank, self.seed = int(state["rank"]), int(state["seed"])
+        self._generator = torch.Generator(device=self.device)
+        self._generator.set_state(state["generator"])
+
     def _uniform(self, n: int) -> torch.Tensor:
         if self._valid is None:
             return torch.randint(0, self.num_pixels, (n,), device=self.device, generator=self._generator)

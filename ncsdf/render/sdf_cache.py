@@ -31,10 +31,30 @@ class UpsamplingSDFCache(nn.Module):
         self.refresh_every = refresh_every
         self.bound = bound
         self.chunk = chunk
-        # (1, 1, D, H, W) = values at (z, y, x), the layout grid_sample reads; not saved: rebuilt after a resume
-        self.register_buffer("values", torch.zeros(1, 1, resolution, resolution, resolution), persistent=False)
-        self.refreshed_at: int | None = None  # the training step of the last `update` that refreshed
-        self.filled = False
+        # (1, 1, D, H, W) = values at (z, y, x), the layout grid_sample reads; saved in checkpoints with the step of
+        # the last refresh (-1: never), so that a resumed run reads the grid the uninterrupted run read
+        self.register_buffer("values", torch.zeros(1, 1, resolution, resolution, resolution))
+        self.register_buffer("refresh_step", torch.tensor(-1, dtype=torch.long))
+        self._refresh_step = -1  # the buffer's value on the host: read every step, without a device sync on a GPU
+        self.register_load_state_dict_post_hook(UpsamplingSDFCache._read_refresh_step)
+
+    @staticmethod
+    def _read_refresh_step(module: UpsamplingSDFCache, incompatible_keys) -> None:
+        """After a checkpoint is loaded: the host copy of the refresh step from the loaded buffer."""
+        module._refresh_step = int(module.refresh_step)
+
+    def _set_refresh_step(self, step: int) -> None:
+        self._refresh_step = int(step)
+        self.refresh_step.fill_(self._refresh_step)
+
+    @property
+    def filled(self) -> bool:
+        return self._refresh_step >= 0
+
+    @property
+    def refreshed_at(self) -> int | None:
+        """The training step of the last `update` that refreshed (None: never)."""
+        return self._refresh_step if self.filled else None
 
     def vertices(self) -> torch.Tensor:
         """The grid's vertices (resolution^3, 3), x fastest, in the order of `values`."""
@@ -47,16 +67,17 @@ class UpsamplingSDFCache(nn.Module):
         """Re-evaluate every vertex with `sdf_fn` ((N, 3) -> (N, 1))."""
         values = torch.cat([sdf_fn(part)[..., 0].float() for part in self.vertices().split(self.chunk)])
         self.values.copy_(values.reshape(self.values.shape))
-        self.filled = True
+        self._set_refresh_step(max(self._refresh_step, 0))
 
     def update(self, step: int, sdf_fn: Callable[[torch.Tensor], torch.Tensor]) -> bool:
-        """Refresh when the grid is empty (the first step, a resumed fit) and at every multiple of `refresh_every`
-        (once per step, also where several batches share a step); True when it refreshed. A run resumed at step
-        510 refreshes at 510 and then at 520, 540, ... as the uninterrupted run does."""
+        """Refresh when the grid is empty (the first step, a fit from a checkpoint without the grid) and at every
+        multiple of `refresh_every` (once per step, also where several batches share a step); True when it
+        refreshed. A run resumed from a checkpoint reads the saved grid until the next multiple, as the
+        uninterrupted run does."""
         if self.filled and (step % self.refresh_every != 0 or step == self.refreshed_at):
             return False
         self.refresh(sdf_fn)
-        self.refreshed_at = step
+        self._set_refresh_step(step)
         return True
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:

@@ -141,6 +141,16 @@ class SceneDataModule(L.LightningDataModule):
             self.bank = PixelBank(self.scene)
             self.sampler = self.sampler_factory(self.scene)
 
+    def state_dict(self) -> dict:
+        """The pixel sampler's stream, saved in every checkpoint (Lightning calls this)."""
+        return {} if self.sampler is None else {"sampler": self.sampler.state_dict()}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore the pixel sampler's stream from a checkpoint (after `setup`, as Lightning restores)."""
+        if "sampler" in state:
+            self.setup("fit")
+            self.sampler.load_state_dict(state["sampler"])
+
     @property
     def val_views(self) -> list[int]:
         spec = self.val_views_spec
@@ -153,7 +163,10 @@ class SceneDataModule(L.LightningDataModule):
         return DataLoader(_StepDataset(self.trainer.max_steps), batch_size=None, shuffle=False)
 
     def val_dataloader(self) -> DataLoader:
-        return DataLoader(_ViewDataset(self.bank, self.val_views), batch_size=None, shuffle=False)
+        # its own generator: making an iterator draws a seed, which must not move the training's random stream (a run
+        # resumed from a checkpoint written at a validation step would otherwise miss that draw)
+        return DataLoader(_ViewDataset(self.bank, self.val_views), batch_size=None, shuffle=False,
+                          generator=torch.Generator())
 
     def on_after_batch_transfer(self, batch, dataloader_idx: int):
         """Training batches arrive as a step number; draw that step's rays on the device. Under DDP every
