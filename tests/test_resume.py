@@ -130,3 +130,21 @@ def test_a_checkpoint_write_that_fails_leaves_the_previous_file_whole(tmp_path):
         io.save_checkpoint({"state_dict": {"w": torch.zeros(3)}, "extra": Unpicklable()}, path)
     assert path.read_bytes() == before
     assert torch.equal(io.load_checkpoint(path)["state_dict"]["w"], torch.ones(3))
+
+
+def test_a_requeue_signal_checkpoints_before_the_schedulers_own_handler_runs(tmp_path):
+    """SIGUSR1 / SIGUSR2 (Lightning's SLURM requeue, submitit's): the checkpoint is on disk when the handler that
+    was installed before training (the scheduler's requeue) is called."""
+    out, calls = tmp_path / "run", []
+
+    def requeue(signum, frame):
+        calls.append((signum, rd.checkpoint_path(out).is_file()))
+
+    previous = signal.signal(signal.SIGUSR1, requeue)
+    try:
+        stopped = interrupt(out, 3, signal.SIGUSR1)
+        assert signal.getsignal(signal.SIGUSR1) is requeue  # training gave the handler back
+    finally:
+        signal.signal(signal.SIGUSR1, previous)
+    assert calls == [(int(signal.SIGUSR1), True)]
+    assert stopped.code == 128 + int(signal.SIGUSR1) and rd.unfinished(out) == "stopped by SIGUSR1 at step 3"

@@ -7,7 +7,8 @@ with a checkpoint of the step it reached.
   generator too, once, where the uninterrupted run did so at step 0).
 - `CheckpointOnSignal` turns SIGTERM and SIGINT (a scheduler's pre-emption or time limit, Ctrl+C) into a checkpoint
   at the end of the current step, `checkpoints/last.ckpt`, and a `TrainingInterrupted` that the launcher reports
-  with the command that resumes.
+  with the command that resumes. On SIGUSR1 / SIGUSR2 it checkpoints first and then calls the handler that was
+  there before (Lightning's SLURM requeue, submitit's), so a requeued job resumes with `ckpt_path=auto`.
 
 The rest of the state is saved by its owner: the pixel sampler's stream by the DataModule, the up-sampling grid as
 the cache module's extra state, the stage as the system's buffer, optimiser and schedule by Lightning.
@@ -28,7 +29,10 @@ from ncsdf import run_dir as rd
 
 log = logging.getLogger(__name__)
 
-SIGNALS = (signal.SIGTERM, signal.SIGINT)
+# SIGTERM: a scheduler's pre-emption or time limit; SIGINT: Ctrl+C; SIGUSR1 / SIGUSR2: the warnings that Lightning's
+# SLURM environment and submitit (hydra/launcher=slurm) requeue a job on, whose own handlers run after the checkpoint
+SIGNALS = (signal.SIGTERM, signal.SIGINT, signal.SIGUSR1, signal.SIGUSR2)
+REQUEUE_SIGNALS = (signal.SIGUSR1, signal.SIGUSR2)
 
 
 class TrainingInterrupted(Exception):
@@ -76,12 +80,14 @@ class CheckpointOnSignal(L.Callback):
     def __init__(self, run_dir: Path) -> None:
         self.run_dir = Path(run_dir)
         self._received: str | None = None
+        self._frame = None
         self._previous: dict[int, object] = {}
 
     def _handle(self, signum: int, frame) -> None:
         if self._received is None:
             log.warning("%s received: stopping after this step with a checkpoint", signal.Signals(signum).name)
         self._received = signal.Signals(signum).name
+        self._frame = frame
 
     def on_train_start(self, trainer, pl_module) -> None:
         self._received = None
@@ -98,6 +104,10 @@ class CheckpointOnSignal(L.Callback):
         trainer.save_checkpoint(path)
         if trainer.is_global_zero:
             rd.write_interrupted(self.run_dir, trainer.global_step, self._received)
+        received = getattr(signal, self._received)
+        previous = self._previous.get(received)
+        if received in REQUEUE_SIGNALS and callable(previous):
+            previous(int(received), self._frame)  # the scheduler's requeue, now that the checkpoint is on disk
         raise TrainingInterrupted(trainer.global_step, self._received, path)
 
     def teardown(self, trainer, pl_module, stage: str) -> None:
