@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import json
 import signal
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -16,6 +18,7 @@ from ncsdf.checkpoints import AtomicCheckpointIO
 from ncsdf.train import run
 from tests.conftest import TINY_OVERRIDES, compose_config
 
+ROOT = Path(__file__).resolve().parents[1]
 STEPS, SWITCH = 8, 4
 SCORES = ("acc", "comp", "prec", "recall", "fscore", "chamfer", "normal_consistency")
 # f_n, IPS and the cached up-sampling (refreshed every 3 steps: a resume between refreshes must read the saved grid)
@@ -148,3 +151,28 @@ def test_a_requeue_signal_checkpoints_before_the_schedulers_own_handler_runs(tmp
         signal.signal(signal.SIGUSR1, previous)
     assert calls == [(int(signal.SIGUSR1), True)]
     assert stopped.code == 128 + int(signal.SIGUSR1) and rd.unfinished(out) == "stopped by SIGUSR1 at step 3"
+
+
+def test_two_ddp_processes_interrupted_on_one_rank_resume_to_the_uninterrupted_run(tmp_path):
+    """trainer=ddp on 2 CPU processes: SIGTERM to rank 0 alone stops both ranks with one checkpoint holding each
+    rank's pixel stream and random generators; the resumed pair ends with the uninterrupted pair's parameters."""
+    ddp = OVERRIDES + ["trainer=ddp", "trainer.devices=2", "trainer.accelerator=cpu", "schedule.rays_per_batch=128"]
+
+    def launch(run_dir: Path, *extra: str) -> subprocess.CompletedProcess:
+        return subprocess.run([sys.executable, "launch.py", *ddp, f"hydra.run.dir={run_dir}", *extra], cwd=ROOT,
+                              capture_output=True, text=True, timeout=600)
+
+    whole, part = tmp_path / "whole", tmp_path / "part"
+    assert launch(whole).returncode == 0
+    stopped = launch(part, "+callbacks.signal._target_=tests.signals.SignalAtStep", "+callbacks.signal.step=5",
+                     "+callbacks.signal.rank=0")
+    assert stopped.returncode == 128 + int(signal.SIGTERM), stopped.stderr[-2000:]
+    assert rd.unfinished(part) == "stopped by SIGTERM at step 5"
+    resumed = launch(part, "ckpt_path=auto")
+    assert resumed.returncode == 0, resumed.stderr[-2000:]
+    a, b = final_state(whole), final_state(part)
+    assert a.keys() == b.keys()
+    for name in a:
+        if isinstance(a[name], torch.Tensor):
+            assert torch.equal(a[name], b[name]), name
+    assert (part / rd.MESH).read_bytes() == (whole / rd.MESH).read_bytes()

@@ -26,6 +26,7 @@ import numpy as np
 import torch
 
 from ncsdf import run_dir as rd
+from ncsdf.utils.per_rank import gather_per_rank, own_state
 
 log = logging.getLogger(__name__)
 
@@ -57,10 +58,10 @@ class RandomState(L.Callback):
                  "numpy": (name, torch.from_numpy(keys.astype(np.int64)), pos, has_gauss, gauss)}
         if torch.cuda.is_available() and torch.cuda.is_initialized():
             state["cuda"] = torch.cuda.get_rng_state_all()
-        return state
+        return {"ranks": gather_per_rank(state)}  # each rank draws its own jitter (ncsdf/distributed.py)
 
     def load_state_dict(self, state_dict: dict) -> None:
-        self._pending = state_dict
+        self._pending = own_state(state_dict.get("ranks", []))
 
     def on_train_batch_start(self, trainer, pl_module, batch, batch_idx: int) -> None:
         if self._pending is None:
@@ -97,18 +98,29 @@ class CheckpointOnSignal(L.Callback):
             except ValueError:  # not the main thread (a launcher's worker): the scheduler's own handling applies
                 log.debug("cannot handle %s outside the main thread", sig)
 
+    def _agreed_signal(self, trainer) -> int:
+        """The signal this process received (0: none), or under DDP the largest any rank received: a scheduler may
+        signal one process only, and every rank must write the checkpoint together."""
+        received = int(getattr(signal, self._received)) if self._received else 0
+        if trainer.world_size > 1 and torch.distributed.is_available() and torch.distributed.is_initialized():
+            flag = torch.tensor([received], device=trainer.strategy.root_device)
+            torch.distributed.all_reduce(flag, op=torch.distributed.ReduceOp.MAX)
+            received = int(flag.item())
+        return received
+
     def on_train_batch_end(self, trainer, pl_module, outputs, batch, batch_idx: int) -> None:
-        if self._received is None:
+        agreed = self._agreed_signal(trainer)
+        if not agreed:
             return
+        own, name = self._received, signal.Signals(agreed).name
         path = rd.checkpoint_path(self.run_dir)
         trainer.save_checkpoint(path)
         if trainer.is_global_zero:
-            rd.write_interrupted(self.run_dir, trainer.global_step, self._received)
-        received = getattr(signal, self._received)
-        previous = self._previous.get(received)
-        if received in REQUEUE_SIGNALS and callable(previous):
-            previous(int(received), self._frame)  # the scheduler's requeue, now that the checkpoint is on disk
-        raise TrainingInterrupted(trainer.global_step, self._received, path)
+            rd.write_interrupted(self.run_dir, trainer.global_step, name)
+        previous = self._previous.get(getattr(signal, own)) if own else None
+        if own and getattr(signal, own) in REQUEUE_SIGNALS and callable(previous):
+            previous(int(getattr(signal, own)), self._frame)  # the scheduler's requeue, the checkpoint on disk
+        raise TrainingInterrupted(trainer.global_step, name, path)
 
     def teardown(self, trainer, pl_module, stage: str) -> None:
         for sig, handler in self._previous.items():

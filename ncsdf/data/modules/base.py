@@ -14,6 +14,7 @@ from torch.utils.data import DataLoader, Dataset
 from ncsdf.data.samplers import PixelSampler
 from ncsdf.data.scene import Scene, SceneError
 from ncsdf.render.rays import camera_rays
+from ncsdf.utils.per_rank import gather_per_rank, own_state
 
 
 class _StepDataset(Dataset):
@@ -142,14 +143,15 @@ class SceneDataModule(L.LightningDataModule):
             self.sampler = self.sampler_factory(self.scene)
 
     def state_dict(self) -> dict:
-        """The pixel sampler's stream, saved in every checkpoint (Lightning calls this)."""
-        return {} if self.sampler is None else {"sampler": self.sampler.state_dict()}
+        """Every rank's pixel-sampler stream, saved in every checkpoint (Lightning calls this on every rank)."""
+        return {} if self.sampler is None else {"samplers": gather_per_rank(self.sampler.state_dict())}
 
     def load_state_dict(self, state: dict) -> None:
-        """Restore the pixel sampler's stream from a checkpoint (after `setup`, as Lightning restores)."""
-        if "sampler" in state:
+        """Restore this rank's pixel-sampler stream from a checkpoint (after `setup`, as Lightning restores)."""
+        own = own_state(state.get("samplers", []))
+        if own is not None:
             self.setup("fit")
-            self.sampler.load_state_dict(state["sampler"])
+            self.sampler.load_state_dict(own)
 
     @property
     def val_views(self) -> list[int]:
