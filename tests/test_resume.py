@@ -47,6 +47,16 @@ def final_state(run_dir: Path) -> dict[str, torch.Tensor]:
     return torch.load(rd.checkpoint_path(run_dir), map_location="cpu", weights_only=False)["state_dict"]
 
 
+def assert_same_run(whole: Path, resumed: Path) -> None:
+    """The same final parameters and buffers, bit for bit, and the same mesh file."""
+    a, b = final_state(whole), final_state(resumed)
+    assert a.keys() == b.keys()
+    for name in a:
+        if isinstance(a[name], torch.Tensor):
+            assert torch.equal(a[name], b[name]), name
+    assert (resumed / rd.MESH).read_bytes() == (whole / rd.MESH).read_bytes()
+
+
 @pytest.fixture(scope="module")
 def uninterrupted(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("resume") / "whole"
@@ -65,12 +75,7 @@ def test_an_interrupted_and_resumed_run_ends_where_the_uninterrupted_one_does(un
     assert rd.unfinished(out) == f"stopped by {signal.Signals(signum).name} at step {step}"
     run(config(out, "ckpt_path=auto"))
     assert rd.unfinished(out) is None and not (out / rd.INTERRUPTED).exists()
-    whole, resumed = final_state(uninterrupted), final_state(out)
-    assert whole.keys() == resumed.keys()
-    for name in whole:
-        if isinstance(whole[name], torch.Tensor):
-            assert torch.equal(whole[name], resumed[name]), name
-    assert (out / rd.MESH).read_bytes() == (uninterrupted / rd.MESH).read_bytes()
+    assert_same_run(uninterrupted, out)
     scores = [json.loads((d / rd.METRICS).read_text()) for d in (uninterrupted, out)]
     assert [{k: s[k] for k in SCORES} for s in scores] == [{k: scores[0][k] for k in SCORES}] * 2
 
@@ -170,9 +175,4 @@ def test_two_ddp_processes_interrupted_on_one_rank_resume_to_the_uninterrupted_r
     assert rd.unfinished(part) == "stopped by SIGTERM at step 5"
     resumed = launch(part, "ckpt_path=auto")
     assert resumed.returncode == 0, resumed.stderr[-2000:]
-    a, b = final_state(whole), final_state(part)
-    assert a.keys() == b.keys()
-    for name in a:
-        if isinstance(a[name], torch.Tensor):
-            assert torch.equal(a[name], b[name]), name
-    assert (part / rd.MESH).read_bytes() == (whole / rd.MESH).read_bytes()
+    assert_same_run(whole, part)
