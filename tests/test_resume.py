@@ -176,3 +176,15 @@ def test_two_ddp_processes_interrupted_on_one_rank_resume_to_the_uninterrupted_r
     resumed = launch(part, "ckpt_path=auto")
     assert resumed.returncode == 0, resumed.stderr[-2000:]
     assert_same_run(whole, part)
+
+
+def test_the_count_of_non_finite_losses_in_a_row_is_in_the_checkpoint(tmp_path):
+    from hydra.utils import instantiate
+
+    system = instantiate(config(tmp_path / "run").system)
+    system._nonfinite_in_row = 7
+    checkpoint: dict = {}
+    system.on_save_checkpoint(checkpoint)
+    fresh = instantiate(config(tmp_path / "run").system)
+    fresh.on_load_checkpoint(checkpoint)
+    assert fresh._nonfinite_in_row == 7

@@ -215,6 +215,12 @@ class NeuSSystem(L.LightningModule):
         losses["total"] = total
         return losses
 
+    def on_save_checkpoint(self, checkpoint: dict) -> None:
+        checkpoint["nonfinite_in_row"] = self._nonfinite_in_row  # a resumed run counts on towards max_nonfinite
+
+    def on_load_checkpoint(self, checkpoint: dict) -> None:
+        self._nonfinite_in_row = int(checkpoint.get("nonfinite_in_row", 0))
+
     def training_step(self, batch: dict[str, torch.Tensor], batch_idx: int):
         out = self.render(batch["rays_o"], batch["rays_d"], training=True)
         losses = self.compute_losses(out, batch)
