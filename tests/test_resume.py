@@ -188,3 +188,10 @@ def test_the_count_of_non_finite_losses_in_a_row_is_in_the_checkpoint(tmp_path):
     fresh = instantiate(config(tmp_path / "run").system)
     fresh.on_load_checkpoint(checkpoint)
     assert fresh._nonfinite_in_row == 7
+
+
+def test_the_signal_handlers_are_given_back_when_training_ends(tmp_path):
+    """After the last step (mesh export and evaluation still to come) a signal acts as it did before the run."""
+    before = signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)
+    run(config(tmp_path / "run", "schedule.max_steps=2", "schedule.val_every=2", "callbacks.mesh_export=null"))
+    assert (signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)) == before

@@ -122,7 +122,18 @@ class CheckpointOnSignal(L.Callback):
             previous(int(getattr(signal, own)), self._frame)  # the scheduler's requeue, the checkpoint on disk
         raise TrainingInterrupted(trainer.global_step, name, path)
 
-    def teardown(self, trainer, pl_module, stage: str) -> None:
+    def _restore_handlers(self) -> None:
+        """The handlers that were there before training, once: as training ends (mesh export and evaluation, and
+        Lightning's own teardown of its SIGTERM handler, come after it) or when it fails."""
         for sig, handler in self._previous.items():
             signal.signal(sig, handler)
         self._previous = {}
+
+    def on_train_end(self, trainer, pl_module) -> None:
+        self._restore_handlers()
+
+    def on_exception(self, trainer, pl_module, exception: BaseException) -> None:
+        self._restore_handlers()
+
+    def teardown(self, trainer, pl_module, stage: str) -> None:
+        self._restore_handlers()
