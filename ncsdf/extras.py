@@ -9,6 +9,15 @@ class MissingExtraError(ImportError):
     """A feature was selected whose optional dependency is not installed; the message says what to install."""
 
 
+def missing_extra(exc: BaseException | None) -> MissingExtraError | None:
+    """The MissingExtraError behind `exc`, if any (Hydra's instantiate wraps what a factory raises)."""
+    while exc is not None:
+        if isinstance(exc, MissingExtraError):
+            return exc
+        exc = exc.__cause__
+    return None
+
+
 def require_extra(extra: str, modules: tuple[str, ...], feature: str) -> None:
     """Raise MissingExtraError unless one of `modules` can be imported: `feature` (e.g. `logger=tensorboard`)
     needs ncsdf's `extra`."""

@@ -47,6 +47,12 @@ def checkpoint_path(run_dir: Path) -> Path:
     return Path(run_dir) / CHECKPOINTS / LAST_CHECKPOINT
 
 
+def fscore(run_dir: Path) -> float | None:
+    """The F-score the run's evaluation wrote (nan for an evaluation that failed), None without metrics.json."""
+    path = Path(run_dir) / METRICS
+    return float(json.loads(path.read_text()).get("fscore", float("nan"))) if path.is_file() else None
+
+
 def write_interrupted(run_dir: Path, step: int, signal_name: str) -> None:
     """Record that `signal_name` stopped the run after `step` (its checkpoint holds that step)."""
     (Path(run_dir) / INTERRUPTED).write_text(json.dumps({"step": int(step), "signal": signal_name}))

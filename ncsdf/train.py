@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import logging
 import os
 import sys
@@ -20,6 +19,7 @@ from ncsdf.checkpoints import AUTO, AtomicCheckpointIO, CheckpointError, check_r
 from ncsdf.compute import resolve_config
 from ncsdf.data.scene import SceneError
 from ncsdf.distributed import process_rank
+from ncsdf.extras import missing_extra
 from ncsdf.loggers import finish_wandb_runs
 from ncsdf.systems.neus import IncompatibleConfigError, NonFiniteLossError
 from ncsdf.utils.memory import keep_freed_memory
@@ -126,9 +126,9 @@ def run(cfg: DictConfig) -> float | None:
     try:
         resolve_config(cfg)
         apply_machine_settings(cfg.get("machine"))  # before the run directory: a bad setting leaves no half-made run behind
-        if cfg.ckpt_path == AUTO and (run_dir / rd.MESH).is_file() and (run_dir / rd.METRICS).is_file():
+        if cfg.ckpt_path == AUTO and (run_dir / rd.MESH).is_file() and rd.fscore(run_dir) is not None:
             log.info("%s: the run has finished already; nothing to resume", run_dir)  # a requeued finished job
-            return float(json.loads((run_dir / rd.METRICS).read_text()).get("fscore", float("nan")))
+            return rd.fscore(run_dir)
         ckpt_path = resolve_ckpt_path(cfg.ckpt_path, run_dir)
         if rank_zero:
             rd.refuse_to_overwrite(run_dir, resuming=ckpt_path is not None)
@@ -152,9 +152,13 @@ def run(cfg: DictConfig) -> float | None:
         log.error("%s", exc)
         print(f"error: {exc}", file=sys.stderr)
         raise SystemExit(1) from None
+    except Exception as exc:  # a selected feature's optional extra is missing (wrapped by Hydra's instantiate)
+        missing = missing_extra(exc)
+        if missing is None:
+            raise
+        log.error("%s", missing)
+        print(f"error: {missing}", file=sys.stderr)
+        raise SystemExit(1) from None
     finally:
         finish_wandb_runs()
-    metrics = run_dir / rd.METRICS
-    if rank_zero and metrics.is_file():  # ranks > 0 end before rank zero has evaluated
-        return float(json.loads(metrics.read_text()).get("fscore", float("nan")))
-    return None
+    return rd.fscore(run_dir) if rank_zero else None  # ranks > 0 end before rank zero has evaluated

@@ -55,13 +55,11 @@ def test_each_logger_option_trains_offline(logger, tiny_cfg, no_wandb_login):
 def test_tensorboard_without_its_extra_is_one_clear_error(tiny_cfg, monkeypatch, capsys):
     """TensorBoard is the `tensorboard` extra: selecting it without the package ends the command with one line
     that names the extra, before any training."""
-    from ncsdf.launch import train
-
     for module in ("tensorboard", "tensorboardX"):
         monkeypatch.setitem(sys.modules, module, None)  # find_spec and import then see no such package
     cfg = tiny_cfg(["logger=tensorboard", "~eval", "callbacks.mesh_export=null"])
     with pytest.raises(SystemExit) as exit_:
-        train(cfg)
+        run(cfg)
     err = capsys.readouterr().err
     assert exit_.value.code == 1 and "Traceback" not in err
     (line,) = [line for line in err.splitlines() if line.startswith("error:")]
