@@ -57,8 +57,8 @@ def _first_line(error: BaseException) -> str:
 def check_resumable(path: str | Path, system: nn.Module) -> None:
     """Raise CheckpointError unless `path` is a whole checkpoint of this system: the same parameter names and
     shapes and the same hyperparameters."""
-    try:
-        checkpoint = torch.load(path, map_location="cpu", weights_only=False)
+    try:  # memory-mapped: names and shapes are compared without reading the tensors, which Lightning loads next
+        checkpoint = torch.load(path, map_location="cpu", weights_only=False, mmap=True)
     except Exception as error:  # torch's messages for a truncated zip are long and say nothing of the cause
         raise CheckpointError(f"{path}: not a readable checkpoint ({type(error).__name__}: {_first_line(error)}); "
                               "it may have been cut off while written: resume from an earlier one") from None

@@ -141,6 +141,7 @@ def run(cfg: DictConfig) -> float | None:
         if ckpt_path is not None:
             check_resumable(ckpt_path, system)
             log.info("resuming from %s", ckpt_path)
+        log.info("compute: %s", system.compute.describe())
         trainer.fit(system, datamodule=datamodule, ckpt_path=ckpt_path)
     except TrainingInterrupted as stop:
         message = (f"training stopped by {stop.signal_name} after step {stop.step}; checkpoint {stop.checkpoint}. "
