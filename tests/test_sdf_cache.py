@@ -181,3 +181,18 @@ def test_training_and_validation_probe_the_cache_at_up_sample_probes_depths_and_
     with pytest.raises(InstantiationException, match="up_sample_probes must be >= 0"):
         instantiate(compose_config(["dataset=analytic/tiny", "geometry=mlp", "sampler=random", "nc=off", "size=tiny",
                                     "schedule=smoke", "schedule.up_sample_probes=-1"]).system)
+
+
+def test_a_state_dict_without_the_grid_loads_into_an_empty_cache():
+    """Runs saved before the grid was part of checkpoints still load (ncsdf-analyze, load_run): the cache is empty
+    and refills on first use; a state dict with the grid restores it and its refresh step."""
+    sphere = lambda p: 0.5 - p.norm(dim=-1, keepdim=True)
+    filled = UpsamplingSDFCache(resolution=8, refresh_every=5)
+    filled.update(3, sphere)
+    older = {k: v for k, v in filled.state_dict().items() if k not in ("values", "refresh_step")}
+    empty = UpsamplingSDFCache(resolution=8, refresh_every=5)
+    empty.load_state_dict(older)  # strict: no missing-key error
+    assert not empty.filled
+    restored = UpsamplingSDFCache(resolution=8, refresh_every=5)
+    restored.load_state_dict(filled.state_dict())
+    assert restored.filled and restored.refreshed_at == 3 and torch.equal(restored.values, filled.values)

@@ -43,6 +43,16 @@ class UpsamplingSDFCache(nn.Module):
         """After a checkpoint is loaded: the host copy of the refresh step from the loaded buffer."""
         module._refresh_step = int(module.refresh_step)
 
+    def _load_from_state_dict(self, state_dict, prefix, local_metadata, strict, missing_keys, unexpected_keys,
+                              error_msgs) -> None:
+        """A state dict without the grid (a run saved before the grid was part of checkpoints) loads too: the cache
+        stays empty and refills on its first use, as it did for such runs."""
+        super()._load_from_state_dict(state_dict, prefix, local_metadata, strict, missing_keys, unexpected_keys,
+                                      error_msgs)
+        for name in ("values", "refresh_step"):
+            if prefix + name in missing_keys:
+                missing_keys.remove(prefix + name)
+
     def _set_refresh_step(self, step: int) -> None:
         self._refresh_step = int(step)
         self.refresh_step.fill_(self._refresh_step)
